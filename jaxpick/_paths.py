@@ -1,0 +1,58 @@
+"""Locating the bundled real data (``../shared/data`` beside the project root)."""
+
+from __future__ import annotations
+
+import os
+import pathlib
+
+ENV_VAR = "JAXPICK_DATA"
+PROJECT_ROOT = pathlib.Path(__file__).resolve().parent.parent
+
+
+class DataNotFoundError(FileNotFoundError):
+  """The bundled real data folder could not be found."""
+
+
+def _candidates() -> list[pathlib.Path]:
+  out = []
+  if os.environ.get(ENV_VAR):
+    out.append(pathlib.Path(os.environ[ENV_VAR]).expanduser())
+  out.append(PROJECT_ROOT.parent / "shared" / "data")
+  out.append(pathlib.Path.cwd().parent / "shared" / "data")
+  return out
+
+
+def data_root(required: bool = True) -> pathlib.Path | None:
+  """Returns the folder holding the real data sets.
+
+  Looks, in order, at ``$JAXPICK_DATA``, ``<project root>/../shared/data`` and
+  ``<cwd>/../shared/data``.
+
+  Args:
+    required: raise if no folder is found (else return ``None``).
+
+  Raises:
+    DataNotFoundError: naming every place searched, when ``required``.
+  """
+  cands = _candidates()
+  for c in cands:
+    if c.is_dir():
+      return c
+  if required:
+    raise DataNotFoundError(
+        "jaxpick could not find the bundled real data. Looked in: "
+        + ", ".join(str(c) for c in cands)
+        + f". Set ${ENV_VAR} to the folder that holds strawberry_scheduling/, "
+        "franka_rtp_promp/ and mujoco_menagerie/.")
+  return None
+
+
+def data_path(*parts: str, required: bool = True) -> pathlib.Path | None:
+  """``data_root() / parts``, checked to exist when ``required``."""
+  root = data_root(required=required)
+  if root is None:
+    return None
+  p = root.joinpath(*parts)
+  if required and not p.exists():
+    raise DataNotFoundError(f"jaxpick: expected {p} inside the data folder {root}, it is missing.")
+  return p if p.exists() else None

@@ -1,0 +1,1 @@
+"""jaxpick.graphs (under construction)."""

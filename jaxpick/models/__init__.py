@@ -1,0 +1,1 @@
+"""jaxpick.models (under construction)."""

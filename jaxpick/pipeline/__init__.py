@@ -1,0 +1,1 @@
+"""jaxpick.pipeline (under construction)."""

@@ -1,0 +1,1 @@
+"""jaxpick.promp (under construction)."""

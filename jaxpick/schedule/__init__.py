@@ -1,0 +1,1 @@
+"""jaxpick.schedule (under construction)."""

@@ -1,0 +1,1 @@
+"""jaxpick.sim (under construction)."""

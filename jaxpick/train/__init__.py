@@ -1,0 +1,1 @@
+"""jaxpick.train (under construction)."""
