@@ -1,0 +1,156 @@
+"""Analytic KL divergence between multivariate Gaussians, from Cholesky factors.
+
+  KL(p || q) = 1/2 [ tr(Sq^-1 Sp) + (mq - mp)^T Sq^-1 (mq - mp) - k + ln(|Sq| / |Sp|) ]
+
+computed without any inverse: with ``Sp = Lp Lp^T`` and ``Sq = Lq Lq^T``,
+``tr(Sq^-1 Sp) = ||Lq^-1 Lp||_F^2``, the quadratic term is ``||Lq^-1 (mq - mp)||^2`` and
+``ln |S| = 2 sum log diag L`` (distrax's formulation).
+
+The source's equation 3.6 prints a factor 1/3 instead of 1/2 and drops (mq - mp) from the
+quadratic term; this module implements the correct formula above.
+
+All functions act on one pair and broadcast over leading batch axes (``jnp.vectorize``,
+i.e. vmap), are jit-able and differentiable.
+
+References:
+  Kullback & Leibler (1951); e.g. Duchi, "Derivations for linear algebra and optimization",
+  section 9 (KL of multivariate normals); distrax ``MultivariateNormalTri.kl_divergence``.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+from jax.scipy.linalg import solve_triangular
+
+
+def default_jitter(dtype) -> float:
+  """Relative diagonal loading used by :func:`gaussian_kl`: ``10 * eps(dtype)``.
+
+  1.2e-6 in float32, 2.2e-15 in float64: negligible for well-conditioned covariances, and
+  enough to make the Cholesky factor of a singular (e.g. rank-1) covariance finite.
+  """
+  return float(10 * jnp.finfo(dtype).eps)
+
+
+def _chol(cov, jitter):
+  k = cov.shape[-1]
+  cov = 0.5 * (cov + cov.T)
+  scale = jnp.maximum(jnp.trace(cov) / k, jnp.finfo(cov.dtype).tiny)
+  return jnp.linalg.cholesky(cov + jnp.asarray(jitter, cov.dtype) * scale
+                             * jnp.eye(k, dtype=cov.dtype))
+
+
+def _check_pair(mean_p, a_p, mean_q, a_q, name, square=True):
+  for m, a, lab in ((mean_p, a_p, "p"), (mean_q, a_q, "q")):
+    if m.ndim < 1:
+      raise ValueError(f"{name}: mean_{lab} must have a trailing dimension, got shape {m.shape}")
+    k = m.shape[-1]
+    want = (k, k) if square else (k,)
+    if a.shape[-len(want):] != want:
+      raise ValueError(f"{name}: mean_{lab} has dimension {k} but its covariance has shape "
+                       f"{a.shape}")
+  if mean_p.shape[-1] != mean_q.shape[-1]:
+    raise ValueError(f"{name}: dimension mismatch, p has {mean_p.shape[-1]}, q has "
+                     f"{mean_q.shape[-1]}")
+
+
+def _promote(*xs):
+  dtype = jnp.result_type(*[jnp.asarray(x).dtype for x in xs])
+  if not jnp.issubdtype(dtype, jnp.floating):
+    dtype = jnp.result_type(float)
+  return [jnp.asarray(x, dtype) for x in xs]
+
+
+def _kl_chol_one(mean_p, chol_p, mean_q, chol_q):
+  k = mean_p.shape[-1]
+  a = solve_triangular(chol_q, chol_p, lower=True)
+  diff = solve_triangular(chol_q, mean_q - mean_p, lower=True)
+  logdet = 2.0 * (jnp.sum(jnp.log(jnp.abs(jnp.diagonal(chol_q))))
+                  - jnp.sum(jnp.log(jnp.abs(jnp.diagonal(chol_p)))))
+  return 0.5 * (jnp.sum(a * a) + jnp.sum(diff * diff) - k + logdet)
+
+
+_kl_chol = jnp.vectorize(_kl_chol_one, signature="(k),(k,k),(k),(k,k)->()")
+
+
+def gaussian_kl_cholesky(mean_p: jax.Array, chol_p: jax.Array, mean_q: jax.Array,
+                         chol_q: jax.Array) -> jax.Array:
+  """KL(p || q) from lower Cholesky factors ``Sp = Lp Lp^T``, ``Sq = Lq Lq^T``.
+
+  Args:
+    mean_p: ``(..., k)``.
+    chol_p: ``(..., k, k)`` lower-triangular with nonzero diagonal.
+    mean_q: ``(..., k)``.
+    chol_q: ``(..., k, k)``.
+
+  Returns:
+    ``(...)`` KL divergences (batch axes broadcast).
+
+  Raises:
+    ValueError: at trace time on a dimension mismatch.
+  """
+  mean_p, chol_p, mean_q, chol_q = _promote(mean_p, chol_p, mean_q, chol_q)
+  _check_pair(mean_p, chol_p, mean_q, chol_q, "gaussian_kl_cholesky")
+  return _kl_chol(mean_p, chol_p, mean_q, chol_q)
+
+
+def gaussian_kl(mean_p: jax.Array, cov_p: jax.Array, mean_q: jax.Array, cov_q: jax.Array, *,
+                jitter: float | None = None) -> jax.Array:
+  """KL(p || q) between ``N(mean_p, cov_p)`` and ``N(mean_q, cov_q)``.
+
+  0.5 [ tr(Sq^-1 Sp) + (mq - mp)^T Sq^-1 (mq - mp) - k + ln(|Sq| / |Sp|) ],
+
+  evaluated from Cholesky factors (no inverses). Both covariances are symmetrised and loaded
+  with ``jitter * mean(diag S) * I`` before factorisation (default
+  :func:`default_jitter`: 10 eps of the dtype), so the result is finite for ill-conditioned
+  and even singular input; it is then the KL of the slightly regularised Gaussians.
+
+  Args:
+    mean_p: ``(..., k)``.
+    cov_p: ``(..., k, k)`` symmetric positive (semi)definite.
+    mean_q: ``(..., k)``.
+    cov_q: ``(..., k, k)``.
+    jitter: relative diagonal loading (``None``: :func:`default_jitter`; 0 for none).
+
+  Returns:
+    ``(...)`` KL divergences in nats (batch axes broadcast, as under vmap).
+
+  Raises:
+    ValueError: at trace time on a dimension mismatch.
+
+  Example:
+    >>> gaussian_kl(jnp.zeros(2), jnp.eye(2), jnp.ones(2), 2 * jnp.eye(2))  # 0.5 (1 + 1 - 2 + 2 ln 2)
+
+  References:
+    The source's equation 3.6, corrected (factor 1/2, (mq - mp) in the quadratic term).
+  """
+  mean_p, cov_p, mean_q, cov_q = _promote(mean_p, cov_p, mean_q, cov_q)
+  _check_pair(mean_p, cov_p, mean_q, cov_q, "gaussian_kl")
+  jit = default_jitter(mean_p.dtype) if jitter is None else jitter
+  chol = jnp.vectorize(lambda c: _chol(c, jit), signature="(k,k)->(k,k)")
+  return _kl_chol(mean_p, chol(cov_p), mean_q, chol(cov_q))
+
+
+def _kl_diag_one(mean_p, var_p, mean_q, var_q):
+  k = mean_p.shape[-1]
+  return 0.5 * (jnp.sum(var_p / var_q) + jnp.sum((mean_q - mean_p) ** 2 / var_q) - k
+                + jnp.sum(jnp.log(var_q)) - jnp.sum(jnp.log(var_p)))
+
+
+def gaussian_kl_diag(mean_p: jax.Array, var_p: jax.Array, mean_q: jax.Array,
+                     var_q: jax.Array) -> jax.Array:
+  """KL(p || q) for diagonal covariances given as variances (the fast path).
+
+  0.5 sum_i [ vp_i / vq_i + (mq_i - mp_i)^2 / vq_i - 1 + ln vq_i - ln vp_i ].
+
+  Args:
+    mean_p, var_p, mean_q, var_q: ``(..., k)``; variances > 0.
+
+  Returns:
+    ``(...)`` KL divergences.
+  """
+  mean_p, var_p, mean_q, var_q = _promote(mean_p, var_p, mean_q, var_q)
+  _check_pair(mean_p, var_p, mean_q, var_q, "gaussian_kl_diag", square=False)
+  return jnp.vectorize(_kl_diag_one, signature="(k),(k),(k),(k)->()")(mean_p, var_p, mean_q,
+                                                                      var_q)
