@@ -1,1 +1,15 @@
-"""jaxpick.graphs (under construction)."""
+"""Scenes as ``jraph.GraphsTuple``: node features, topologies, padding to static budgets."""
+
+from jaxpick.graphs._batch import (Budget, batches, budget_for, edge_mask, graph_mask,
+                                   node_graph_index, node_mask, pad_batch, to_device)
+from jaxpick.graphs._build import (BIGI_DISTANCE_SCALE, NODE_FEATURES, TOPOLOGIES, GraphConfig,
+                                   node_features, overlap_matrix, pairwise_box_distance,
+                                   polygon_sides, scene_to_graph, scenes_to_graphs,
+                                   shuffle_scene, undirected_edges)
+
+__all__ = [
+    "BIGI_DISTANCE_SCALE", "Budget", "GraphConfig", "NODE_FEATURES", "TOPOLOGIES", "batches",
+    "budget_for", "edge_mask", "graph_mask", "node_features", "node_graph_index", "node_mask",
+    "overlap_matrix", "pad_batch", "pairwise_box_distance", "polygon_sides", "scene_to_graph",
+    "scenes_to_graphs", "shuffle_scene", "to_device", "undirected_edges",
+]

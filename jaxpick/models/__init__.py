@@ -1,1 +1,12 @@
-"""jaxpick.models (under construction)."""
+"""The GAT scheduler: hand-written GAT / GATv2 layers, heads, losses and decoding."""
+
+from jaxpick.models._gat import (HEADS, GATConv, GATScheduler, leaky_head, make_apply_fn,
+                                 masked_segment_softmax)
+from jaxpick.models._losses import (LossConfig, decode_orders, graph_log_softmax, loss_fn,
+                                    node_scores, pick_target, plackett_luce_nll)
+
+__all__ = [
+    "GATConv", "GATScheduler", "HEADS", "LossConfig", "decode_orders", "graph_log_softmax",
+    "leaky_head", "loss_fn", "make_apply_fn", "masked_segment_softmax", "node_scores",
+    "pick_target", "plackett_luce_nll",
+]

@@ -1,0 +1,268 @@
+"""Hand-written graph attention layers (GAT, GATv2) on jraph's segment ops.
+
+Notation for one layer with H heads of C channels, node features h (N, F), edges j -> i with
+optional features e_ij (E, D):
+
+GAT (Velickovic et al. 2018, eq. 1-4; with edge features as PyTorch Geometric's ``GATConv``):
+
+  Wh = h W                         (N, H, C)   one shared linear map, split into heads
+  l_ij = LeakyReLU_0.2(a_src . Wh_j + a_dst . Wh_i + a_edge . (e_ij W_e))
+  alpha_ij = softmax_j(l_ij) over the incoming edges of i (segment softmax)
+  h'_i = sum_j alpha_ij Wh_j       then concat (H*C) or mean over heads (C), plus bias.
+
+GATv2 (Brody et al. 2022, eq. 7):
+
+  l_ij = a . LeakyReLU_0.2(W_src h_j + W_dst h_i + W_e e_ij),  h'_i = sum_j alpha_ij W_src h_j.
+
+Self loops (optional, as ``GATConv(add_self_loops=True, fill_value='mean')``): existing self
+loops are ignored and one loop per node is added, its edge feature the mean of the node's
+incoming edge features (0 for a node without incoming edges).
+
+Padding: edges where ``edge_mask`` is False get weight exactly 0; a node without any (real)
+incoming edge gets zeros from the aggregation (then bias), never NaN.
+
+References:
+  Velickovic, Cucurull, Casanova, Romero, Lio, Bengio. Graph Attention Networks. ICLR 2018.
+  Brody, Alon, Yahav. How Attentive are Graph Attention Networks? ICLR 2022.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import flax.linen as nn
+import jax
+import jax.numpy as jnp
+import jraph
+
+Array = jax.Array
+
+_glorot = nn.initializers.glorot_uniform()
+
+
+def masked_segment_softmax(logits: Array, segment_ids: Array, num_segments: int,
+                           mask: Array | None = None) -> Array:
+  """Softmax of ``logits`` (E, H) over edges sharing a segment id, ignoring masked edges.
+
+  Masked edges get exactly 0; segments with no unmasked edge produce no output (their
+  edges are all 0). Stable: the per-segment maximum is subtracted first.
+
+  Args:
+    logits: (E, ...) float.
+    segment_ids: (E,) int in [0, num_segments).
+    num_segments: static number of segments.
+    mask: (E,) bool, or None for all edges.
+
+  Returns:
+    (E, ...) weights that sum to 1 over the unmasked edges of every non-empty segment.
+  """
+  if mask is None:
+    mask = jnp.ones(logits.shape[:1], bool)
+  m = mask.reshape(mask.shape + (1,) * (logits.ndim - 1))
+  neg = jnp.asarray(jnp.finfo(logits.dtype).min, logits.dtype)
+  safe = jnp.where(m, logits, neg)
+  seg_max = jraph.segment_max(safe, segment_ids, num_segments)
+  seg_max = jax.lax.stop_gradient(jnp.where(jnp.isfinite(seg_max), seg_max, 0))
+  ex = jnp.where(m, jnp.exp(safe - seg_max[segment_ids]), 0)
+  denom = jraph.segment_sum(ex, segment_ids, num_segments)
+  denom = denom[segment_ids]
+  return jnp.where(m, ex / jnp.where(denom > 0, denom, 1), 0)
+
+
+def _self_loop_inputs(num_nodes: int, senders: Array, receivers: Array, edges: Array | None,
+                      edge_mask: Array | None):
+  """Appends one self loop per node; drops (masks) existing self loops."""
+  e = senders.shape[0]
+  mask = jnp.ones((e,), bool) if edge_mask is None else edge_mask
+  mask = mask & (senders != receivers)
+  loops = jnp.arange(num_nodes, dtype=senders.dtype)
+  new_s = jnp.concatenate([senders, loops])
+  new_r = jnp.concatenate([receivers, loops])
+  new_mask = jnp.concatenate([mask, jnp.ones((num_nodes,), bool)])
+  new_e = None
+  if edges is not None:
+    w = mask.astype(edges.dtype)[:, None]
+    tot = jraph.segment_sum(edges * w, receivers, num_nodes)
+    cnt = jraph.segment_sum(w, receivers, num_nodes)
+    fill = tot / jnp.where(cnt > 0, cnt, 1)
+    new_e = jnp.concatenate([edges, fill], 0)
+  return new_s, new_r, new_e, new_mask
+
+
+class GATConv(nn.Module):
+  """Multi-head graph attention layer (GAT, or GATv2 with ``v2=True``).
+
+  Attributes:
+    features: channels C per head.
+    heads: number of heads H.
+    concat: concatenate heads (output H*C) or average them (output C).
+    negative_slope: LeakyReLU slope of the attention logits.
+    attention_dropout: dropout rate on the attention weights (training only).
+    add_self_loops: add one self loop per node (edge feature: mean of incoming ones).
+    use_bias: add a bias to the output.
+    v2: GATv2 attention (Brody et al. 2022) instead of GAT.
+
+  Parameters (names match PyTorch Geometric for :mod:`jaxpick.models.import_pyg`):
+    ``lin`` (GAT) or ``lin_src``/``lin_dst`` (GATv2): Dense kernels (F, H*C), no bias;
+    ``lin_edge``: (D, H*C); ``att_src``, ``att_dst``, ``att_edge`` (H, C) for GAT or ``att``
+    (H, C) for GATv2; ``bias``.
+  """
+  features: int
+  heads: int = 1
+  concat: bool = True
+  negative_slope: float = 0.2
+  attention_dropout: float = 0.0
+  add_self_loops: bool = True
+  use_bias: bool = True
+  v2: bool = False
+
+  @nn.compact
+  def __call__(self, nodes: Array, senders: Array, receivers: Array,
+               edges: Array | None = None, edge_mask: Array | None = None, *,
+               deterministic: bool = True, return_attention: bool = False):
+    """Applies the layer.
+
+    Args:
+      nodes: (N, F) node features.
+      senders, receivers: (E,) int edge endpoints (messages flow sender -> receiver).
+      edges: optional (E, D) edge features.
+      edge_mask: optional (E,) bool, False for padding edges.
+      deterministic: disable attention dropout (needs an rng ``"dropout"`` when False).
+      return_attention: also return the attention weights.
+
+    Returns:
+      (N, H*C) if ``concat`` else (N, C); with ``return_attention`` a tuple
+      ``(out, (senders, receivers, alpha))`` with alpha (E', H) over the edges used
+      (self loops appended at the end when added).
+    """
+    H, C = self.heads, self.features
+    n = nodes.shape[0]
+    if self.add_self_loops:
+      senders, receivers, edges, edge_mask = _self_loop_inputs(n, senders, receivers, edges,
+                                                               edge_mask)
+    if edge_mask is None:
+      edge_mask = jnp.ones(senders.shape, bool)
+
+    if not self.v2:
+      xs = nn.Dense(H * C, use_bias=False, kernel_init=_glorot, name="lin")(nodes)
+      xs = xs.reshape(n, H, C)
+      xd = xs
+      att_src = self.param("att_src", _glorot, (H, C))
+      att_dst = self.param("att_dst", _glorot, (H, C))
+      logits = (jnp.sum(xs * att_src[None], -1)[senders] + jnp.sum(xd * att_dst[None], -1)[receivers])
+      if edges is not None:
+        we = nn.Dense(H * C, use_bias=False, kernel_init=_glorot, name="lin_edge")(edges)
+        att_edge = self.param("att_edge", _glorot, (H, C))
+        logits = logits + jnp.sum(we.reshape(-1, H, C) * att_edge[None], -1)
+      logits = nn.leaky_relu(logits, self.negative_slope)
+    else:
+      xs = nn.Dense(H * C, use_bias=False, kernel_init=_glorot, name="lin_src")(nodes)
+      xd = nn.Dense(H * C, use_bias=False, kernel_init=_glorot, name="lin_dst")(nodes)
+      xs, xd = xs.reshape(n, H, C), xd.reshape(n, H, C)
+      z = xs[senders] + xd[receivers]
+      if edges is not None:
+        we = nn.Dense(H * C, use_bias=False, kernel_init=_glorot, name="lin_edge")(edges)
+        z = z + we.reshape(-1, H, C)
+      att = self.param("att", _glorot, (H, C))
+      logits = jnp.sum(nn.leaky_relu(z, self.negative_slope) * att[None], -1)
+
+    alpha = masked_segment_softmax(logits, receivers, n, edge_mask)      # (E, H)
+    if self.attention_dropout > 0:
+      alpha = nn.Dropout(self.attention_dropout)(alpha, deterministic=deterministic)
+    out = jraph.segment_sum(xs[senders] * alpha[..., None], receivers, n)  # (N, H, C)
+    out = out.reshape(n, H * C) if self.concat else out.mean(1)
+    if self.use_bias:
+      out = out + self.param("bias", nn.initializers.zeros, (out.shape[-1],))[None]
+    if return_attention:
+      return out, (senders, receivers, alpha)
+    return out
+
+
+def leaky_head(x: Array, alpha: float, beta: float) -> Array:
+  """The source's score head f(x) = beta * max(0, x) + alpha * min(0, x)."""
+  return beta * jnp.maximum(x, 0) + alpha * jnp.minimum(x, 0)
+
+
+HEADS = ("first", "order_class", "easiness", "pick", "listwise")
+
+
+class GATScheduler(nn.Module):
+  """The scheduler of the source: GAT -> ReLU -> Dropout -> GAT -> head.
+
+  Attributes:
+    head: ``"first"`` (one logit per node, sigmoid/BCE), ``"order_class"`` (``num_classes``
+      logits per node, CE), ``"easiness"`` (one score through :func:`leaky_head`, MSE),
+      ``"pick"`` (one score, softmax over a graph's ripe nodes) or ``"listwise"`` (one score,
+      Plackett-Luce).
+    hidden: channels per head of the first layer.
+    heads: heads of both layers.
+    num_layers: GAT layers (>= 2; the middle ones like the first).
+    num_classes: classes of ``"order_class"``.
+    dropout: feature dropout after the first layer(s).
+    attention_dropout: attention dropout in every layer.
+    add_self_loops: self loops in every layer.
+    use_edge_features: feed ``graph.edges`` to the layers.
+    v2: use GATv2 layers.
+    head_alpha, head_beta: slopes of :func:`leaky_head`.
+    residual: add a Dense skip of the input features to the final score (off in the source).
+  """
+  head: str = "first"
+  hidden: int = 8
+  heads: int = 5
+  num_layers: int = 2
+  num_classes: int = 5
+  dropout: float = 0.2
+  attention_dropout: float = 0.0
+  add_self_loops: bool = True
+  use_edge_features: bool = True
+  v2: bool = False
+  head_alpha: float = 0.01
+  head_beta: float = 1.0
+  residual: bool = False
+
+  def out_dim(self) -> int:
+    return self.num_classes if self.head == "order_class" else 1
+
+  @nn.compact
+  def __call__(self, graph: jraph.GraphsTuple, *, deterministic: bool = True) -> Array:
+    """Node outputs (N, out_dim): logits (``first``, ``order_class``) or scores.
+
+    Args:
+      graph: a (padded) batch; ``graph.nodes["x"]`` (N, F) features, ``graph.edges`` (E, D).
+      deterministic: no dropout (else an rng ``"dropout"`` is needed).
+    """
+    if self.head not in HEADS:
+      raise ValueError(f"GATScheduler: unknown head {self.head!r}; known: {HEADS}")
+    if self.num_layers < 2:
+      raise ValueError(f"GATScheduler: num_layers must be >= 2, got {self.num_layers}")
+    x0 = graph.nodes["x"]
+    emask = jraph.get_edge_padding_mask(graph)
+    edges = graph.edges if self.use_edge_features else None
+    kw = dict(heads=self.heads, attention_dropout=self.attention_dropout,
+              add_self_loops=self.add_self_loops, v2=self.v2)
+    x = x0
+    for i in range(self.num_layers - 1):
+      x = GATConv(self.hidden, concat=True, name=f"conv{i + 1}", **kw)(
+          x, graph.senders, graph.receivers, edges, emask, deterministic=deterministic)
+      x = nn.relu(x)
+      x = nn.Dropout(self.dropout)(x, deterministic=deterministic)
+    d = self.out_dim()
+    x = GATConv(d, concat=False, name=f"conv{self.num_layers}", **kw)(
+        x, graph.senders, graph.receivers, edges, emask, deterministic=deterministic)
+    x = nn.Dense(d, use_bias=False, name="linear")(x)
+    if self.residual:
+      x = x + nn.Dense(d, name="skip")(x0)
+    if self.head == "easiness":
+      x = leaky_head(x, self.head_alpha, self.head_beta)
+    return x
+
+
+def make_apply_fn(model: GATScheduler) -> Callable:
+  """``(params, graph, *, key=None) -> node outputs``; dropout on when a key is given."""
+
+  def apply_fn(params, graph, *, key=None):
+    if key is None:
+      return model.apply({"params": params}, graph, deterministic=True)
+    return model.apply({"params": params}, graph, deterministic=False, rngs={"dropout": key})
+
+  return apply_fn
