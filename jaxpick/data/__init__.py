@@ -1,10 +1,30 @@
-"""Scenes, loaders (COCO, VIA) and the synthetic scene generator."""
+"""Scenes, loaders (COCO, VIA) and the synthetic scene generator.
 
+Public API::
+
+  Scene, DatasetError, DatasetWarning, OCCLUSION_NAMES (+ code constants)
+  load_coco(instances_path, unripe_path=None, *, shuffle_seed=0, min_ripe=2, ...)
+  save_coco(scenes, path, *, unripe_path=None)
+  load_unripe(path), same_berry(detections, ripe_boxes), scene_permutation(name, n, seed)
+  pad_scenes(scenes, n_max=None) -> PaddedScenes, unpad_ranks(ranks, scenes)
+  real_data_paths(split) / load_real(split): the bundled real data set
+"""
+
+from jaxpick.data._checks import DatasetWarning
+from jaxpick.data.batch import PaddedScenes, pad_scenes, unpad_ranks
+from jaxpick.data.coco import (
+    MATCH_CENTRE_PX, MATCH_IOU, SHUFFLE_SEED, load_coco, load_unripe, same_berry, save_coco,
+    scene_permutation)
+from jaxpick.data.real import load_real, real_data_paths
 from jaxpick.data.scene import (
     NEITHER, OCCLUDED, OCCLUDED_OCCLUDING, OCCLUDING, OCCLUSION_NAMES, UNKNOWN_OCCLUSION,
     DatasetError, Scene)
 
 __all__ = [
-    "Scene", "DatasetError", "OCCLUSION_NAMES", "OCCLUDED", "OCCLUDING", "OCCLUDED_OCCLUDING",
-    "NEITHER", "UNKNOWN_OCCLUSION",
+    "Scene", "DatasetError", "DatasetWarning", "OCCLUSION_NAMES", "OCCLUDED", "OCCLUDING",
+    "OCCLUDED_OCCLUDING", "NEITHER", "UNKNOWN_OCCLUSION",
+    "load_coco", "save_coco", "load_unripe", "same_berry", "scene_permutation", "SHUFFLE_SEED",
+    "MATCH_IOU", "MATCH_CENTRE_PX",
+    "PaddedScenes", "pad_scenes", "unpad_ranks",
+    "load_real", "real_data_paths",
 ]

@@ -1,1 +1,32 @@
-"""jaxpick.schedule (under construction)."""
+"""Heuristic schedulers (min-max, easiness) and order metrics.
+
+Public API::
+
+  box_distance(a, b), pairwise_box_distance(boxes), overlap_fraction(a, b),
+  pairwise_overlap_fraction(boxes), intersection_area(a, b), box_centres(boxes)
+  min_max_order(scene, *, key=None), easiness_order(scene, *, key=None), easiness_scores(scene)
+  min_max_ranks(boxes, ripe, occlusion, mask, *, key=None)        # padded, jit / vmap
+  easiness_ranks(boxes, ripe, occlusion, mask, *, diag, key=None) # padded, jit / vmap
+  easiness_scores_padded(...), occlusion_scores(...), min_distances(boxes, mask)
+  order_metrics(pred_ranks, human_ranks) -> OrderMetrics
+  order_to_ranks(order, n), ranks_to_order(ranks)
+  report.heuristic_report(scenes, out_dir, *, n_shuffles, seed)  (import jaxpick.schedule.report)
+"""
+
+from jaxpick.schedule.distance import (
+    box_centres, box_distance, intersection_area, overlap_fraction, pairwise_box_distance,
+    pairwise_overlap_fraction)
+from jaxpick.schedule.heuristics import (
+    BERRY_SCORE, DEFAULT_DIAG, LEAF_SCORE, easiness_order, easiness_ranks, easiness_scores,
+    easiness_scores_padded, min_distances, min_max_order, min_max_ranks, occlusion_scores,
+    order_to_ranks, ranks_to_order)
+from jaxpick.schedule.metrics import OrderMetrics, order_metrics
+
+__all__ = [
+    "box_centres", "box_distance", "intersection_area", "overlap_fraction",
+    "pairwise_box_distance", "pairwise_overlap_fraction",
+    "min_distances", "occlusion_scores", "easiness_scores_padded", "easiness_scores",
+    "min_max_ranks", "easiness_ranks", "min_max_order", "easiness_order",
+    "order_to_ranks", "ranks_to_order", "order_metrics", "OrderMetrics",
+    "DEFAULT_DIAG", "LEAF_SCORE", "BERRY_SCORE",
+]
