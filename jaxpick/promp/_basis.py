@@ -87,7 +87,7 @@ def basis_functions(phase: jax.Array, *, num_basis: int = DEFAULT_NUM_BASIS,
     phase = phase.astype(jnp.result_type(float))
   if centers is None:
     centers = jnp.linspace(0.0, 1.0, num_basis, dtype=phase.dtype)
-  centers = jnp.asarray(centers, dtype=phase.dtype)
+  centers = jnp.asarray(centers, dtype=phase.dtype).reshape((1,) * phase.ndim + (-1,))
   logits = -((phase[..., None] - centers) ** 2) / jnp.asarray(2.0 * width, phase.dtype)
   return jax.nn.softmax(logits, axis=-1)
 

@@ -99,7 +99,7 @@ def fit_weight_distribution(weights: jax.Array, mask: jax.Array | None = None, *
   m = jnp.ones((n,), dtype) if mask is None else jnp.asarray(mask).astype(dtype)
   cnt = m.sum()
   mean = (m[:, None] * x).sum(0) / cnt
-  xc = (x - mean) * m[:, None]
+  xc = (x - mean[None]) * m[:, None]
   s = xc.T @ xc / jnp.maximum(cnt - 1, 1)
   diag = jnp.diagonal(s)
   eye = jnp.eye(p, dtype=dtype)
@@ -108,7 +108,7 @@ def fit_weight_distribution(weights: jax.Array, mask: jax.Array | None = None, *
     # w_kij = xc_ki xc_kj.
     wk = xc[:, :, None] * xc[:, None, :]  # (N, p, p)
     wbar = wk.sum(0) / cnt
-    var_s = ((wk - wbar) ** 2 * m[:, None, None]).sum(0) * cnt / jnp.maximum(cnt - 1, 1) ** 3
+    var_s = ((wk - wbar[None]) ** 2 * m[:, None, None]).sum(0) * cnt / jnp.maximum(cnt - 1, 1) ** 3
     off = 1 - eye
     den = (s * s * off).sum()
     alpha = jnp.where(den > 0, (var_s * off).sum() / jnp.where(den > 0, den, 1), 1.0)
@@ -196,7 +196,7 @@ def psd_sqrt(cov: jax.Array) -> jax.Array:
 def sample_weights(dist: WeightDistribution, num_samples: int, *, key: jax.Array) -> jax.Array:
   """Draws ``(num_samples, D*B)`` weights from ``N(mean, cov)`` (cov may be singular)."""
   eps = jax.random.normal(key, (num_samples, dist.mean.shape[-1]), dist.mean.dtype)
-  return dist.mean + eps @ psd_sqrt(dist.cov).T
+  return dist.mean[None] + eps @ psd_sqrt(dist.cov).T
 
 
 def sample_trajectories(dist: WeightDistribution, phi: jax.Array, num_samples: int, *,
@@ -218,7 +218,7 @@ def sample_trajectories(dist: WeightDistribution, phi: jax.Array, num_samples: i
   b = phi.shape[-1]
   y = jnp.einsum("tb,sdb->std", phi, w.reshape(num_samples, -1, b))
   noise = jnp.broadcast_to(jnp.asarray(obs_noise, phi.dtype), (y.shape[-1],))
-  return y + jnp.sqrt(noise) * jax.random.normal(ke, y.shape, y.dtype)
+  return y + jnp.sqrt(noise)[None, None] * jax.random.normal(ke, y.shape, y.dtype)
 
 
 class LowRankCovariance(NamedTuple):

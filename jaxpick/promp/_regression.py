@@ -52,7 +52,8 @@ def demo_phase(num_steps_max: int, length: jax.Array, dtype) -> tuple[jax.Array,
   Returns:
     ``(phase (T_max,), mask (T_max,) bool)``; padded steps get phase 1 and mask False.
   """
-  t = jnp.arange(num_steps_max)
+  length = jnp.asarray(length)
+  t = jnp.arange(num_steps_max, dtype=length.dtype)
   denom = jnp.maximum(length - 1, 1).astype(dtype)
   phase = jnp.minimum(t.astype(dtype) / denom, jnp.asarray(1.0, dtype))
   return phase, t < length
@@ -176,16 +177,23 @@ def fit_weights(trajectories: jax.Array, lengths: jax.Array | None = None, *,
   if lengths is None:
     lengths = jnp.full((m,), t_max, jnp.int32)
   lengths = jnp.asarray(lengths).astype(jnp.int32).reshape(m)
+  w = _fit_batch(q, lengths, num_basis=num_basis, width=width, ridge=float(ridge),
+                 method=method, solver=solver, num_steps=num_steps)
+  return w[0] if single else w
+
+
+@functools.partial(jax.jit, static_argnames=("num_basis", "width", "ridge", "method", "solver",
+                                             "num_steps"))
+def _fit_batch(q, lengths, *, num_basis, width, ridge, method, solver, num_steps):
+  """(M, T_max, D), (M,) -> (M, D, B); jitted so that eager callers compile once."""
   if method == "masked":
     fn = functools.partial(_solve_masked, num_basis=num_basis, width=width, ridge=ridge,
                            solver=solver)
-    w = jax.vmap(fn)(q, lengths)
-  else:
-    phi64 = basis_matrix_np(num_steps, num_basis=num_basis, width=width)
-    pinv = jnp.asarray(ridge_pseudo_inverse(phi64, ridge), q.dtype)  # (B, T)
-    qs = jax.vmap(resample_to_phase, in_axes=(0, 0, None))(q, lengths, num_steps)
-    w = jnp.einsum("bt,mtd->mdb", pinv, qs)
-  return w[0] if single else w
+    return jax.vmap(fn)(q, lengths)
+  phi64 = basis_matrix_np(num_steps, num_basis=num_basis, width=width)
+  pinv = jnp.asarray(ridge_pseudo_inverse(phi64, ridge), q.dtype)  # (B, T)
+  qs = jax.vmap(resample_to_phase, in_axes=(0, 0, None))(q, lengths, num_steps)
+  return jnp.einsum("bt,mtd->mdb", pinv, qs)
 
 
 def reconstruct(weights: jax.Array, phi: jax.Array) -> jax.Array:
