@@ -19,14 +19,14 @@ from jaxpick.schedule.distance import (
 from jaxpick.schedule.heuristics import (
     BERRY_SCORE, DEFAULT_DIAG, LEAF_SCORE, easiness_order, easiness_ranks, easiness_scores,
     easiness_scores_padded, min_distances, min_max_order, min_max_ranks, occlusion_scores,
-    order_to_ranks, ranks_to_order)
+    order_to_ranks, random_ranks, ranks_to_order, box_uniforms)
 from jaxpick.schedule.metrics import OrderMetrics, order_metrics
 
 __all__ = [
     "box_centres", "box_distance", "intersection_area", "overlap_fraction",
     "pairwise_box_distance", "pairwise_overlap_fraction",
     "min_distances", "occlusion_scores", "easiness_scores_padded", "easiness_scores",
-    "min_max_ranks", "easiness_ranks", "min_max_order", "easiness_order",
+    "min_max_ranks", "easiness_ranks", "random_ranks", "box_uniforms", "min_max_order", "easiness_order",
     "order_to_ranks", "ranks_to_order", "order_metrics", "OrderMetrics",
     "DEFAULT_DIAG", "LEAF_SCORE", "BERRY_SCORE",
 ]

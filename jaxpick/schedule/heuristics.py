@@ -18,8 +18,10 @@ Ties are common: two mutual nearest neighbours share one minimum distance exactl
   (nearer the camera / hanging lower), then larger area, then smaller ``x`` (left first), then
   smaller ``y``. Only berries with identical boxes and labels remain tied; they are
   interchangeable and are taken in list order.
-- ``key=<PRNG key>``: a uniformly random choice among tied berries (a random permutation as the
-  last sort key). Averaging metrics over many keys gives the "mean over shufflings" figures.
+- ``key=<PRNG key>``: a uniformly random choice among tied berries: the last sort key is
+  :func:`box_uniforms`, a random number drawn from the key and the box's own coordinates, so
+  even the random choice does not depend on where a berry is listed. Averaging metrics over
+  many keys gives the "mean over shufflings" figures.
 """
 
 from __future__ import annotations
@@ -131,12 +133,37 @@ def easiness_scores_padded(boxes: ArrayLike, occlusion: ArrayLike, mask: ArrayLi
   return jnp.where(mask, dist_score * occ, 0)
 
 
+def box_uniforms(boxes: ArrayLike, *, key: PRNGKey) -> Array:
+  """One uniform [0, 1) number per box, a function of the key and the box coordinates only.
+
+  ``u_i = uniform(fold_in(key, bits(x_i), bits(y_i), bits(w_i), bits(h_i)))`` with ``bits``
+  the float32 bit pattern: the same box gets the same number wherever it is listed, so a
+  random tie-break (or a random order) built on it does not depend on annotation order.
+
+  Args:
+    boxes: ``(N, 4)`` boxes (cast to float32).
+    key: PRNG key.
+
+  Returns:
+    ``(N,)`` float32.
+  """
+  bits = jax.lax.bitcast_convert_type(jnp.asarray(boxes, jnp.float32), jnp.uint32)
+
+  def one(b):
+    k = key
+    for c in range(4):
+      k = jax.random.fold_in(k, b[c])
+    return jax.random.uniform(k)
+
+  return jax.vmap(one)(bits)
+
+
 def _tie_keys(boxes, key):
   """Sort keys after the heuristic's own, least significant first (for ``jnp.lexsort``)."""
   n = boxes.shape[0]
   idx = jnp.arange(n)
   if key is not None:
-    return [idx, jax.random.permutation(key, n)]
+    return [idx, box_uniforms(boxes, key=key)]
   x, y, w, h = boxes[:, 0], boxes[:, 1], boxes[:, 2], boxes[:, 3]
   return [idx, y, x, -(w * h), -(y + h)]
 
@@ -183,6 +210,18 @@ def min_max_ranks(boxes: ArrayLike, ripe: ArrayLike, occlusion: ArrayLike,
   group = jnp.where((occlusion >= 0) & (occlusion < 4), table[jnp.clip(occlusion, 0, 3)], 0)
   md = min_distances(boxes, mask)
   return _ranks([group, -md], boxes, ripe, key)
+
+
+def random_ranks(boxes: ArrayLike, ripe: ArrayLike, mask: ArrayLike | None = None, *,
+                 key: PRNGKey) -> Array:
+  """A uniformly random order of the ripe berries (the baseline), as ranks ``(N,)`` int32.
+
+  Sorted by :func:`box_uniforms`, so it is invariant to the order berries are listed in.
+  """
+  boxes = jnp.asarray(boxes)
+  mask = _default_mask(boxes, mask)
+  ripe = jnp.asarray(ripe, bool) & mask
+  return _ranks([], boxes, ripe, key)
 
 
 def easiness_ranks(boxes: ArrayLike, ripe: ArrayLike, occlusion: ArrayLike,
