@@ -187,10 +187,16 @@ def psd_sqrt(cov: jax.Array) -> jax.Array:
   """A factor L with ``L L^T = cov`` from ``eigh`` (negative eigenvalues clipped to 0).
 
   Used for sampling so that rank-deficient covariances (the lab's rank-1 ones) are sampled
-  exactly, without the bias a Cholesky jitter would add.
+  exactly, without the bias a Cholesky jitter would add. Eigenvalues below
+  ``n * eps * lambda_max`` count as zero.
   """
   evals, evecs = jnp.linalg.eigh(0.5 * (cov + jnp.swapaxes(cov, -1, -2)))
-  return evecs * jnp.sqrt(jnp.maximum(evals, 0))[..., None, :]
+  # Eigenvalues within rounding of zero (|lambda| <= n eps lambda_max) are set to 0, so an
+  # exactly singular covariance is not widened by sqrt(eps lambda_max) along its null space.
+  n = cov.shape[-1]
+  tol = n * jnp.finfo(cov.dtype).eps * jnp.max(jnp.abs(evals), axis=-1, keepdims=True)
+  evals = jnp.where(evals > tol, evals, 0)
+  return evecs * jnp.sqrt(evals)[..., None, :]
 
 
 def sample_weights(dist: WeightDistribution, num_samples: int, *, key: jax.Array) -> jax.Array:
