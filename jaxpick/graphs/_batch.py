@@ -36,24 +36,35 @@ def _round_up(x: float, multiple: int) -> int:
 
 
 def budget_for(graphs: Sequence[jraph.GraphsTuple], batch_size: int, *,
-               multiple: int = 64) -> Budget:
-  """A budget that holds any ``batch_size`` graphs of ``graphs``.
+               slack: float | None = None, multiple: int = 64) -> Budget:
+  """A static budget for batches of up to ``batch_size`` graphs of ``graphs``.
 
-  The node/edge budgets are the sums over the ``batch_size`` largest graphs (by nodes and by
-  edges separately), plus one padding node, rounded up to ``multiple``: every batch of
-  ``batch_size`` graphs from this set fits, so :func:`batches` always yields full batches.
+  With ``slack=None`` the node/edge budgets are the sums over the ``batch_size`` largest
+  graphs (by nodes and by edges separately), plus one padding node: every batch of
+  ``batch_size`` graphs fits, so :func:`batches` always yields full batches (but typical
+  batches are mostly padding). With ``slack`` s the budgets are s times the mean batch
+  (``batch_size`` times the mean graph) plus the largest graph: little padding, and
+  :func:`batches` closes a batch early when it is full (fewer graphs in that batch).
+  Both are rounded up to ``multiple`` (the ogbg-molpcba recipe).
 
   Args:
     graphs: single graphs (``n_node`` of length 1) or batches of them.
-    batch_size: real graphs per batch.
+    batch_size: most real graphs per batch.
+    slack: None (worst case) or a factor >= 1.
     multiple: rounding.
   """
   if batch_size < 1:
     raise ValueError(f"batch_size must be >= 1, got {batch_size}")
+  if slack is not None and slack < 1:
+    raise ValueError(f"slack must be >= 1 or None, got {slack}")
   nn = np.sort(np.concatenate([np.asarray(g.n_node) for g in graphs]))[::-1]
   ne = np.sort(np.concatenate([np.asarray(g.n_edge) for g in graphs]))[::-1]
-  return Budget(n_node=_round_up(nn[:batch_size].sum() + 1, multiple),
-                n_edge=_round_up(max(ne[:batch_size].sum(), 1), multiple),
+  if slack is None:
+    n_node, n_edge = nn[:batch_size].sum() + 1, ne[:batch_size].sum()
+  else:
+    n_node = slack * nn.mean() * batch_size + nn[0] + 1
+    n_edge = slack * ne.mean() * batch_size + ne[0]
+  return Budget(n_node=_round_up(n_node, multiple), n_edge=_round_up(max(n_edge, 1), multiple),
                 n_graph=batch_size + 1)
 
 

@@ -24,6 +24,7 @@ never use node index as a feature or a tie-break.
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Sequence
 
 import jraph
@@ -105,23 +106,59 @@ def _schedule():
   return schedule
 
 
+@functools.lru_cache(maxsize=None)
+def _geometry_fn():
+  import jax
+  sch = _schedule()
+
+  def one(boxes, ripe, occ, mask, diag):
+    dist = sch.pairwise_box_distance(boxes)
+    ov = sch.pairwise_overlap_fraction(boxes)
+    easy = sch.easiness_scores_padded(boxes, occ, mask, diag=diag)
+    mm = sch.min_max_ranks(boxes, ripe, occ, mask)
+    return dist, ov, easy, mm
+
+  return jax.jit(jax.vmap(one))
+
+
+def scene_geometry(scenes: Sequence[Scene]) -> list[dict[str, np.ndarray]]:
+  """Box distances, overlaps and both heuristics of many scenes in one batched call.
+
+  Uses ``jaxpick.schedule`` (``pairwise_box_distance``, ``pairwise_overlap_fraction``,
+  ``easiness_scores_padded``, ``min_max_ranks`` with its geometric tie-break), vmapped over
+  scenes padded by ``jaxpick.data.pad_scenes``.
+
+  Returns:
+    Per scene a dict: ``dist`` (n, n) box distances in pixels (0 on the diagonal),
+    ``overlap`` (n, n) fraction of box i covered by box j (0 on the diagonal), ``easiness``
+    (n,) easiness scores (0 for unripe), ``minmax_rank`` (n,) min-max ranks (1 = first, 0 unripe).
+  """
+  from jaxpick.data import pad_scenes
+  scenes = list(scenes)
+  if not scenes:
+    return []
+  ps = pad_scenes(scenes)
+  dist, ov, easy, mm = (np.asarray(a) for a in _geometry_fn()(
+      ps.boxes, ps.ripe, ps.occlusion, ps.mask, ps.diag))
+  out = []
+  for k, sc in enumerate(scenes):
+    n = sc.n
+    d = dist[k, :n, :n].astype(np.float64)
+    o = ov[k, :n, :n].astype(np.float64)
+    np.fill_diagonal(d, 0.0)
+    np.fill_diagonal(o, 0.0)
+    out.append({"dist": d, "overlap": o,
+                "easiness": np.where(sc.ripe, easy[k, :n], 0.0).astype(np.float64),
+                "minmax_rank": mm[k, :n].astype(np.int64)})
+  return out
+
+
 def pairwise_box_distance(boxes: np.ndarray) -> np.ndarray:
   """(n, n) box distances in pixels (``jaxpick.schedule.box_distance``), 0 on the diagonal."""
   boxes = np.asarray(boxes, np.float64)
-  d = np.asarray(_schedule().box_distance(boxes[:, None, :], boxes[None, :, :]), np.float64)
-  d = np.broadcast_to(d, (len(boxes), len(boxes))).copy()
+  d = np.array(_schedule().pairwise_box_distance(boxes), np.float64)
   np.fill_diagonal(d, 0.0)
   return d
-
-
-def overlap_matrix(boxes: np.ndarray) -> np.ndarray:
-  """(n, n) fraction of box i's own area covered by box j
-  (``jaxpick.schedule.pairwise_overlap_fraction``), 0 on the diagonal."""
-  b = np.asarray(boxes, np.float64)
-  ov = np.asarray(_schedule().pairwise_overlap_fraction(b), np.float64)
-  ov = np.broadcast_to(ov, (len(b), len(b))).copy()
-  np.fill_diagonal(ov, 0.0)
-  return ov
 
 
 # ----------------------------------------------------------------------------- topologies
@@ -207,14 +244,14 @@ def undirected_edges(dist: np.ndarray, topology: str, k: int = 3) -> list[tuple[
 
 # ----------------------------------------------------------------------------- features
 
-def node_features(scene: Scene, config: GraphConfig, *, dist: np.ndarray | None = None,
+def node_features(scene: Scene, config: GraphConfig, *, geometry: dict | None = None,
                   patch: np.ndarray | None = None) -> np.ndarray:
   """(n, F) float32 node features of ``scene`` in ``config.features`` order.
 
   Args:
     scene: the scene.
     config: which features.
-    dist: optional precomputed (n, n) box distances in pixels.
+    geometry: this scene's entry of :func:`scene_geometry` (computed when None).
     patch: (n, P) patch embeddings, required when ``"patch"`` is a feature.
 
   Raises:
@@ -225,8 +262,8 @@ def node_features(scene: Scene, config: GraphConfig, *, dist: np.ndarray | None 
   diag = float(np.hypot(W, H))
   b = scene.boxes
   ripe = scene.ripe
-  dist = pairwise_box_distance(b) if dist is None else dist
-  ov = overlap_matrix(b)
+  geo = scene_geometry([scene])[0] if geometry is None else geometry
+  dist, ov = geo["dist"], geo["overlap"]
   cols = []
   for name in config.features:
     if name == "box":
@@ -260,9 +297,10 @@ def node_features(scene: Scene, config: GraphConfig, *, dist: np.ndarray | None 
     elif name == "n_ripe":
       cols.append(np.full((n, 1), 1.0 / max(scene.n_ripe, 1)))
     elif name == "easiness":
-      cols.append(_easiness(scene)[:, None])
+      cols.append(geo["easiness"][:, None])
     elif name == "minmax_rank":
-      cols.append(_minmax_rank(scene)[:, None])
+      mm = geo["minmax_rank"]
+      cols.append(np.where(mm > 0, 1.0 - (mm - 1) / max(scene.n_ripe, 1), 0.0)[:, None])
     elif name == "patch":
       if patch is None:
         raise ValueError(f"scene {scene.file_name!r}: feature 'patch' needs patch embeddings")
@@ -277,29 +315,11 @@ def node_features(scene: Scene, config: GraphConfig, *, dist: np.ndarray | None 
       np.float32)
 
 
-def _easiness(scene: Scene) -> np.ndarray:
-  out = np.zeros(scene.n)
-  if scene.n_ripe:
-    s = np.asarray(_schedule().easiness_scores(scene), np.float64).reshape(-1)
-    if s.shape[0] == scene.n:
-      out = np.where(scene.ripe, s, 0.0)
-    else:  # scores of the ripe berries only
-      out[scene.ripe] = s
-  return out
-
-
-def _minmax_rank(scene: Scene) -> np.ndarray:
-  out = np.zeros(scene.n)
-  order = np.asarray(_schedule().min_max_order(scene), int)
-  m = len(order)
-  out[order] = 1.0 - np.arange(m) / max(m, 1)
-  return out
-
-
 # ----------------------------------------------------------------------------- graphs
 
 def scene_to_graph(scene: Scene, config: GraphConfig = GraphConfig(), *,
-                   patch: np.ndarray | None = None) -> jraph.GraphsTuple:
+                   patch: np.ndarray | None = None,
+                   geometry: dict | None = None) -> jraph.GraphsTuple:
   """One scene as a single-graph ``jraph.GraphsTuple`` (NumPy arrays, host side).
 
   Args:
@@ -307,6 +327,7 @@ def scene_to_graph(scene: Scene, config: GraphConfig = GraphConfig(), *,
       (see :func:`shuffle_scene`) so that node index carries no information.
     config: features and topology.
     patch: (n, P) patch embeddings for the ``"patch"`` feature.
+    geometry: this scene's entry of :func:`scene_geometry` (computed when None).
 
   Returns:
     A ``GraphsTuple`` with ``n_node = [n]``, ``nodes`` a dict (``x``, ``pickable``, ``order``,
@@ -318,7 +339,8 @@ def scene_to_graph(scene: Scene, config: GraphConfig = GraphConfig(), *,
   n = scene.n
   if n == 0:
     raise ValueError(f"scene {scene.file_name!r} has no berries")
-  dist = pairwise_box_distance(scene.boxes)
+  geo = scene_geometry([scene])[0] if geometry is None else geometry
+  dist = geo["dist"]
   scale = (float(np.hypot(scene.width, scene.height)) if config.edge_scale == "diagonal"
            else BIGI_DISTANCE_SCALE)
   pairs = undirected_edges(dist, config.topology, config.k)
@@ -331,10 +353,10 @@ def scene_to_graph(scene: Scene, config: GraphConfig = GraphConfig(), *,
   receivers = np.asarray(r, np.int32)
   edges = (np.abs(dist[senders, receivers]) / scale).astype(np.float32)[:, None]
   nodes = {
-      "x": node_features(scene, config, dist=dist, patch=patch),
+      "x": node_features(scene, config, geometry=geo, patch=patch),
       "pickable": scene.ripe.copy(),
       "order": np.where(scene.ripe, scene.order, 0).astype(np.int32),
-      "easiness": _easiness(scene).astype(np.float32),
+      "easiness": geo["easiness"].astype(np.float32),
   }
   return jraph.GraphsTuple(
       nodes=nodes, edges=edges, senders=senders, receivers=receivers, globals=None,
@@ -347,19 +369,28 @@ def shuffle_scene(scene: Scene, rng: np.random.Generator) -> Scene:
 
 
 def scenes_to_graphs(scenes: Sequence[Scene], config: GraphConfig = GraphConfig(), *,
-                     seed: int | None = 0) -> list[jraph.GraphsTuple]:
+                     seed: int | None = 0, patches: Sequence[np.ndarray] | None = None,
+                     return_scenes: bool = False):
   """Graphs of many scenes, each shuffled with ``np.random.default_rng(seed)`` first.
+
+  Geometry and heuristics of all scenes are computed in one batched call
+  (:func:`scene_geometry`).
 
   Args:
     scenes: the scenes.
     config: features and topology.
     seed: shuffling seed; ``None`` keeps the given node order (only for scenes that were
-      shuffled already).
+      shuffled already, as ``jaxpick.data.load_coco`` does).
+    patches: per scene (n, P) patch embeddings, in the scenes' given node order.
+    return_scenes: also return the (shuffled) scenes, whose node order the graphs follow.
   """
   rng = None if seed is None else np.random.default_rng(seed)
-  out = []
-  for sc in scenes:
-    if rng is not None:
-      sc = shuffle_scene(sc, rng)
-    out.append(scene_to_graph(sc, config))
-  return out
+  shuffled, shuffled_patches = [], []
+  for k, sc in enumerate(scenes):
+    perm = np.arange(sc.n) if rng is None else rng.permutation(sc.n)
+    shuffled.append(sc.permute(perm))
+    shuffled_patches.append(None if patches is None else np.asarray(patches[k])[perm])
+  geos = scene_geometry(shuffled)
+  graphs = [scene_to_graph(sc, config, patch=p, geometry=g)
+            for sc, p, g in zip(shuffled, shuffled_patches, geos)]
+  return (graphs, shuffled) if return_scenes else graphs

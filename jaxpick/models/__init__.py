@@ -2,11 +2,14 @@
 
 from jaxpick.models._gat import (HEADS, GATConv, GATScheduler, leaky_head, make_apply_fn,
                                  masked_segment_softmax)
+from jaxpick.models.import_pyg import (gatconv_params, load_pyg_checkpoint,
+                                        scheduler_params_from_pyg)
 from jaxpick.models._losses import (LossConfig, decode_orders, graph_log_softmax, loss_fn,
                                     node_scores, pick_target, plackett_luce_nll)
 
 __all__ = [
-    "GATConv", "GATScheduler", "HEADS", "LossConfig", "decode_orders", "graph_log_softmax",
+    "GATConv", "GATScheduler", "HEADS", "gatconv_params", "load_pyg_checkpoint",
+    "scheduler_params_from_pyg", "LossConfig", "decode_orders", "graph_log_softmax",
     "leaky_head", "loss_fn", "make_apply_fn", "masked_segment_softmax", "node_scores",
     "pick_target", "plackett_luce_nll",
 ]
