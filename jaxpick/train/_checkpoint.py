@@ -1,0 +1,116 @@
+"""Orbax checkpoints of a training run: ``latest`` and ``best``, the resolved config beside them.
+
+Layout of a work directory::
+
+  workdir/config.json            resolved TrainConfig (JSON)
+  workdir/checkpoints/latest/<step>/{state, meta}
+  workdir/checkpoints/best/<step>/{state, meta}
+  workdir/checkpoints/config.json  (copy, so a checkpoint folder is self-describing)
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import pathlib
+from typing import Any
+
+import jax
+import orbax.checkpoint as ocp
+
+# Fields that do not change the result of a run; a resume may change them.
+COSMETIC = ("progress", "plots")
+
+
+class CheckpointError(RuntimeError):
+  """A checkpoint that cannot be used: corrupt, missing, or from a different config."""
+
+
+def _manager(path: pathlib.Path) -> ocp.CheckpointManager:
+  return ocp.CheckpointManager(
+      path.absolute(), options=ocp.CheckpointManagerOptions(max_to_keep=1, create=True))
+
+
+class RunCheckpoints:
+  """The ``latest`` and ``best`` checkpoint managers of one work directory."""
+
+  def __init__(self, workdir: str | os.PathLike, config: dict[str, Any]):
+    self.workdir = pathlib.Path(workdir)
+    self.dir = self.workdir / "checkpoints"
+    self.config = dict(config)
+    self.dir.mkdir(parents=True, exist_ok=True)
+    self._check_config()
+    self.latest = _manager(self.dir / "latest")
+    self.best = _manager(self.dir / "best")
+
+  def _check_config(self) -> None:
+    path = self.dir / "config.json"
+    if path.exists():
+      try:
+        old = json.loads(path.read_text())
+      except (OSError, json.JSONDecodeError) as e:
+        raise CheckpointError(f"{path}: unreadable config beside the checkpoints ({e})") from e
+      diff = sorted(k for k in set(old) | set(self.config)
+                    if k not in COSMETIC and old.get(k) != self.config.get(k))
+      if diff:
+        details = ", ".join(f"{k}: saved {old.get(k)!r} vs now {self.config.get(k)!r}"
+                            for k in diff[:6])
+        raise CheckpointError(
+            f"{self.dir}: the checkpoints were written with a different config ({details}). "
+            "Use a new --workdir, or resume with the same config.")
+    text = json.dumps(self.config, indent=1, sort_keys=True)
+    path.write_text(text)
+    (self.workdir / "config.json").write_text(text)
+
+  def latest_step(self) -> int | None:
+    return self.latest.latest_step()
+
+  def save(self, which: str, step: int, state: Any, meta: dict) -> None:
+    mgr = self.latest if which == "latest" else self.best
+    mgr.save(step, args=ocp.args.Composite(state=ocp.args.StandardSave(state),
+                                           meta=ocp.args.JsonSave(meta)), force=True)
+
+  def restore(self, which: str, target: Any, step: int | None = None) -> tuple[Any, dict]:
+    """Restores ``(state, meta)`` into the structure of ``target``.
+
+    Raises:
+      CheckpointError: no checkpoint, or one that cannot be read into ``target``.
+    """
+    mgr = self.latest if which == "latest" else self.best
+    step = mgr.latest_step() if step is None else step
+    where = self.dir / which
+    if step is None:
+      raise CheckpointError(f"{where}: no checkpoint to restore")
+    abstract = jax.tree.map(ocp.utils.to_shape_dtype_struct, target)
+    try:
+      out = mgr.restore(step, args=ocp.args.Composite(state=ocp.args.StandardRestore(abstract),
+                                                      meta=ocp.args.JsonRestore()))
+    except Exception as e:  # orbax raises many types for corrupt / mismatched files
+      raise CheckpointError(f"{where}/{step}: cannot restore the checkpoint "
+                            f"({type(e).__name__}: {str(e)[:300]})") from e
+    return out["state"], dict(out["meta"])
+
+  def wait(self) -> None:
+    self.latest.wait_until_finished()
+    self.best.wait_until_finished()
+
+  def close(self) -> None:
+    self.wait()
+    self.latest.close()
+    self.best.close()
+
+
+def read_config(checkpoint_dir: str | os.PathLike) -> dict[str, Any]:
+  """The config JSON of a work directory or of its ``checkpoints`` folder.
+
+  Raises:
+    CheckpointError: no or unreadable config.json.
+  """
+  p = pathlib.Path(checkpoint_dir)
+  for c in (p / "config.json", p / "checkpoints" / "config.json", p.parent / "config.json"):
+    if c.exists():
+      try:
+        return json.loads(c.read_text())
+      except json.JSONDecodeError as e:
+        raise CheckpointError(f"{c}: unreadable config ({e})") from e
+  raise CheckpointError(f"{p}: no config.json found (is this a jaxpick training work dir?)")

@@ -1,0 +1,221 @@
+"""``train_and_evaluate(config, workdir)``: the whole training run, resumable."""
+
+from __future__ import annotations
+
+import json
+import os
+import pathlib
+import time
+from collections.abc import Sequence
+
+import jax
+import numpy as np
+
+from jaxpick.data.scene import Scene
+from jaxpick.graphs import Budget, budget_for, scenes_to_graphs
+from jaxpick.train._checkpoint import RunCheckpoints
+from jaxpick.train._config import TrainConfig
+from jaxpick.train._evaluate import baseline_metrics, ranks_from_scores, scheduler_metrics
+from jaxpick.train._steps import (TrainState, create_optimizer, init_state, predict,
+                                  train_step)
+
+
+def load_scenes(instances: str | None, unripe: str | None, split: str) -> list[Scene]:
+  """COCO scenes (shuffled by the loader); ``instances=None`` means the bundled ``split``."""
+  from jaxpick.data import load_coco, load_real
+  if instances is None:
+    return load_real(split)
+  return load_coco(instances, unripe)
+
+
+def split_holdout(n: int, fraction: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
+  """Indices (fit, holdout) of a seeded split by scene."""
+  perm = np.random.default_rng(seed).permutation(n)
+  k = int(round(n * fraction))
+  return np.sort(perm[k:]), np.sort(perm[:k])
+
+
+def epoch_order(n: int, seed: int, epoch: int) -> np.ndarray:
+  """The scene order of one epoch: depends only on (seed, epoch), so a resume reproduces."""
+  return np.random.default_rng([seed, epoch]).permutation(n)
+
+
+class Data:
+  """Graphs of one run: fit / holdout (from train) and the reported split (val)."""
+
+  def __init__(self, config: TrainConfig, train: Sequence[Scene], val: Sequence[Scene] | None):
+    gcfg = config.graph_config()
+    fit_idx, hold_idx = split_holdout(len(train), config.holdout_fraction, config.split_seed)
+    self.fit_scenes = [train[i] for i in fit_idx]
+    self.hold_scenes = [train[i] for i in hold_idx]
+    self.fit, self.fit_scenes = scenes_to_graphs(self.fit_scenes, gcfg, seed=config.split_seed,
+                                                 return_scenes=True)
+    self.hold, self.hold_scenes = scenes_to_graphs(self.hold_scenes, gcfg,
+                                                   seed=config.split_seed + 1, return_scenes=True)
+    self.val, self.val_scenes = ([], [])
+    if val:
+      self.val, self.val_scenes = scenes_to_graphs(val, gcfg, seed=config.split_seed + 2,
+                                                   return_scenes=True)
+    everything = self.fit + self.hold + self.val
+    self.budget = budget_for(everything, config.batch_size, slack=config.budget_slack)
+    self.eval_budget = self.budget
+
+
+def evaluate(params, graphs, scenes, budget: Budget, config: TrainConfig) -> dict:
+  """Loss and scheduler metrics of ``params`` on graphs built from ``scenes``."""
+  model, lcfg = config.model(), config.loss_config()
+  if config.decode == "pick_one":
+    from jaxpick.train._pick_one import pick_one_ranks
+    ranks = pick_one_ranks(params, scenes, config, budget)
+    _, outs, loss = predict(params, graphs, budget, model=model, loss_config=lcfg)
+  else:
+    scores, outs, loss = predict(params, graphs, budget, model=model, loss_config=lcfg)
+    ranks = ranks_from_scores(scores, scenes)
+  probs = None
+  if config.head == "first":
+    probs = [1 / (1 + np.exp(-o[:, 0].astype(np.float64))) for o in outs]
+  m = scheduler_metrics(ranks, scenes, first_probs=probs)
+  m["loss"] = loss
+  m["ranks"] = ranks
+  return m
+
+
+def _select_value(m: dict, metric: str) -> float:
+  return -m["loss"] if metric == "loss" else m[metric]
+
+
+def _meta_default() -> dict:
+  return {"epoch": 0, "best_value": None, "best_epoch": -1, "bad_evals": 0, "history": [],
+          "stopped": False}
+
+
+def train_and_evaluate(config: TrainConfig, workdir: str | os.PathLike, *,
+                       train_scenes: Sequence[Scene] | None = None,
+                       val_scenes: Sequence[Scene] | None = None,
+                       stop_after_epoch: int | None = None) -> dict:
+  """Trains the GAT scheduler, with early stopping and Orbax checkpoints; evaluates the best.
+
+  Model selection (early stopping, the best checkpoint) uses only the holdout part of the
+  training scenes; the validation split is evaluated once at the end with the best
+  parameters and reported beside min-max, easiness and random on the same scenes.
+
+  Resuming: if ``workdir`` holds checkpoints of the same config, training continues after the
+  last saved epoch and reproduces the uninterrupted run (data order from (seed, epoch),
+  dropout keys from ``fold_in(root, step)``).
+
+  Args:
+    config: the run's :class:`TrainConfig`.
+    workdir: output folder (config.json, checkpoints/, metrics.jsonl, report.json, plots).
+    train_scenes, val_scenes: scenes to use instead of the config's files.
+    stop_after_epoch: stop (as if interrupted) after this epoch; for tests of resuming.
+
+  Returns:
+    The report dict (also written to ``workdir/report.json``): ``gat`` (val metrics of the
+    best checkpoint), ``baselines``, ``holdout`` (best holdout metrics), ``best_epoch``,
+    ``epochs_run``, ``train_seconds``, ``budget``.
+
+  Raises:
+    jaxpick.train.CheckpointError: the work dir holds checkpoints of another config, or
+      corrupt ones.
+  """
+  t0 = time.time()
+  workdir = pathlib.Path(workdir)
+  workdir.mkdir(parents=True, exist_ok=True)
+  ckpt = RunCheckpoints(workdir, config.to_dict())
+  if train_scenes is None:
+    train_scenes = load_scenes(config.train_instances, config.train_unripe, "train")
+  if val_scenes is None:
+    val_scenes = load_scenes(config.val_instances, config.val_unripe, "val")
+  data = Data(config, list(train_scenes), list(val_scenes))
+  model, lcfg = config.model(), config.loss_config()
+  steps_per_epoch = sum(1 for _ in _batch_sizes(data.fit, data.budget, config, 0))
+  tx = create_optimizer(optimizer=config.optimizer, learning_rate=config.learning_rate,
+                        weight_decay=config.weight_decay, schedule=config.schedule,
+                        warmup_steps=config.warmup_steps,
+                        total_steps=steps_per_epoch * config.epochs, grad_clip=config.grad_clip)
+  root = jax.random.key(config.seed)
+  init_key, drop_key = jax.random.split(root)
+  from jaxpick.graphs import pad_batch
+  example = pad_batch(data.fit[:1], data.budget)
+  state = init_state(model, tx, example, key=init_key)
+  meta = _meta_default()
+  if ckpt.latest_step() is not None:
+    state, meta = ckpt.restore("latest", state)
+  log_path = workdir / "metrics.jsonl"
+  if meta["epoch"] == 0 and log_path.exists():
+    log_path.unlink()
+
+  from tqdm.auto import tqdm
+  bar = tqdm(total=config.epochs, initial=meta["epoch"], disable=not config.progress,
+             desc="train GAT", unit="epoch", leave=False)
+  from jaxpick.graphs import batches, to_device
+  epoch = meta["epoch"]
+  while epoch < config.epochs and not meta["stopped"]:
+    order = epoch_order(len(data.fit), config.seed, epoch)
+    losses = []
+    for b in batches(data.fit, data.budget, order=order):
+      state, loss = train_step(state, to_device(b), drop_key, model=model, loss_config=lcfg,
+                               tx=tx)
+      losses.append(loss)
+    epoch += 1
+    meta["epoch"] = epoch
+    train_loss = float(np.mean(jax.device_get(losses)))
+    if epoch % config.eval_every == 0 or epoch == config.epochs:
+      hm = evaluate(state.params, data.hold, data.hold_scenes, data.eval_budget, config)
+      rec = {"epoch": epoch, "step": int(state.step), "train_loss": train_loss,
+             "holdout_loss": hm["loss"]}
+      rec.update({f"holdout_{k}": hm[k] for k in
+                  ("first_pick_accuracy", "precision", "recall", "diagonal", "kendall_tau")})
+      meta["history"].append(rec)
+      with open(log_path, "a", encoding="utf-8") as fh:
+        fh.write(json.dumps(rec) + "\n")
+      value = _select_value(hm, config.select_metric)
+      if meta["best_value"] is None or value > meta["best_value"]:
+        meta.update(best_value=value, best_epoch=epoch, bad_evals=0)
+        ckpt.save("best", epoch, state, meta)
+      else:
+        meta["bad_evals"] += 1
+        if meta["bad_evals"] >= config.patience:
+          meta["stopped"] = True
+      bar.set_postfix(loss=f"{train_loss:.3f}", acc=f"{hm['first_pick_accuracy']:.3f}")
+    ckpt.save("latest", epoch, state, meta)
+    bar.update(1)
+    if stop_after_epoch is not None and epoch >= stop_after_epoch:
+      ckpt.close()
+      bar.close()
+      return {"interrupted_at_epoch": epoch, "params": state.params}
+  bar.close()
+  ckpt.wait()
+  best_state, best_meta = ckpt.restore("best", state)
+  ckpt.close()
+  train_seconds = time.time() - t0
+
+  report = {"config": config.to_dict(), "best_epoch": best_meta["best_epoch"],
+            "epochs_run": meta["epoch"], "early_stopped": meta["stopped"],
+            "train_seconds": train_seconds, "steps": int(state.step),
+            "budget": vars(data.budget) if hasattr(data.budget, "__dict__") else str(data.budget),
+            "n_fit": len(data.fit), "n_holdout": len(data.hold), "n_val": len(data.val)}
+  hm = evaluate(best_state.params, data.hold, data.hold_scenes, data.eval_budget, config)
+  report["holdout"] = {k: v for k, v in hm.items() if k != "ranks"}
+  if data.val:
+    vm = evaluate(best_state.params, data.val, data.val_scenes, data.eval_budget, config)
+    report["gat"] = {k: v for k, v in vm.items() if k != "ranks"}
+    report["baselines"] = baseline_metrics(data.val_scenes, n_shuffles=max(config.n_shuffles, 2),
+                                           seed=config.seed)
+    if config.plots:
+      from jaxpick.schedule.report import heuristic_ranks
+      from jaxpick.train._plots import write_report_plots
+      report["plots"] = write_report_plots(
+          workdir / "plots", scenes=data.val_scenes, gat_ranks=vm["ranks"],
+          minmax_ranks=heuristic_ranks(data.val_scenes, "min_max"),
+          easiness_ranks=heuristic_ranks(data.val_scenes, "easiness"), split="val",
+          history=meta["history"])
+  report["params_count"] = int(sum(np.size(x) for x in jax.tree.leaves(best_state.params)))
+  (workdir / "report.json").write_text(json.dumps(report, indent=1))
+  report["params"] = best_state.params
+  return report
+
+
+def _batch_sizes(graphs, budget, config, epoch):
+  from jaxpick.graphs import batches
+  yield from batches(graphs, budget, order=epoch_order(len(graphs), config.seed, epoch))
