@@ -15,3 +15,5 @@ from jaxpick.sim._kinematics import ee_pose, forward_kinematics, ik_one, mat_to_
 from jaxpick.sim._model import (EE_NAME, HOME_Q, ModelNotFoundError, arm_xml, joint_limits,
                                 load_model, menagerie_path, model_path)
 from jaxpick.sim._scene import PlantScene, make_cluster, scene_xml
+from jaxpick.sim._validate import (Thresholds, ValidationResult, kinematic_check, select_best,
+                                   validate)

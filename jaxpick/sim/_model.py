@@ -16,6 +16,7 @@ actuators, and changes what MJX handles badly:
 - contacts and constraints are disabled in the physics (``disableflags="contact constraint"``):
   the validator only needs to *detect* collisions, which it does from the primitive geoms
   (see :mod:`jaxpick.sim._collision`); joint limits are checked, not enforced;
+- gravity compensation on every body (``gravcomp="1"``), as the Panda's controller does;
 - a ``tcp`` site (the tool centre point between the fingertips, 0.1034 m along the hand's z) and
   an ``eye_in_hand`` camera are added to the hand.
 """
@@ -201,6 +202,7 @@ def arm_xml(menagerie: str | os.PathLike | None = None, *, substeps: int = DEFAU
   parent = {c: p for p in root.iter() for c in p}
   for body in list(wb.iter("body")):
     name = body.attrib.get("name")
+    body.attrib["gravcomp"] = "1"
     for g in list(body.findall("geom")):
       body.remove(g)
     if name in ("left_finger", "right_finger"):
