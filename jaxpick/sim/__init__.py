@@ -17,3 +17,5 @@ from jaxpick.sim._model import (EE_NAME, HOME_Q, ModelNotFoundError, arm_xml, jo
 from jaxpick.sim._scene import PlantScene, make_cluster, scene_xml
 from jaxpick.sim._validate import (Thresholds, ValidationResult, kinematic_check, select_best,
                                    validate)
+from jaxpick.sim._camera import CameraParams, box_to_target, camera_pose, project
+from jaxpick.sim._rollout import rollout_mujoco

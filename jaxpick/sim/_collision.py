@@ -123,17 +123,19 @@ def segment_distance(p0, p1, q0, q1):
   c = jnp.sum(d1 * r, -1)
   b = jnp.sum(d1 * d2, -1)
   eps = jnp.asarray(1e-12, a.dtype)
+  a_ok, e_ok = a > eps, e > eps
+  sa, se = jnp.where(a_ok, a, 1.0), jnp.where(e_ok, e, 1.0)
   denom = a * e - b * b
-  s = jnp.where(denom > eps * jnp.maximum(a * e, eps),
-                jnp.clip((b * f - c * e) / jnp.where(denom > 0, denom, 1.0), 0.0, 1.0), 0.0)
-  s = jnp.where(a > eps, s, 0.0)
-  t = jnp.where(e > eps, (b * s + f) / jnp.where(e > eps, e, 1.0), 0.0)
-  # Clamp t, then recompute s for the clamped t.
-  s = jnp.where(t < 0.0, jnp.where(a > eps, jnp.clip(-c / jnp.where(a > eps, a, 1.0), 0.0, 1.0),
-                                   0.0), s)
-  s = jnp.where(t > 1.0, jnp.where(a > eps, jnp.clip((b - c) / jnp.where(a > eps, a, 1.0), 0.0,
-                                                     1.0), 0.0), s)
-  t = jnp.clip(t, 0.0, 1.0)
+  # General case (both segments proper), then clamp t and recompute s.
+  s_gen = jnp.where(denom > eps * a * e, jnp.clip((b * f - c * e) / jnp.where(
+      denom > eps * a * e, denom, 1.0), 0.0, 1.0), 0.0)
+  t_gen = (b * s_gen + f) / se
+  s_gen = jnp.where(t_gen < 0.0, jnp.clip(-c / sa, 0.0, 1.0),
+                    jnp.where(t_gen > 1.0, jnp.clip((b - c) / sa, 0.0, 1.0), s_gen))
+  t_gen = jnp.clip(t_gen, 0.0, 1.0)
+  # Degenerate cases: a point against a segment, or two points.
+  s = jnp.where(a_ok, jnp.where(e_ok, s_gen, jnp.clip(-c / sa, 0.0, 1.0)), 0.0)
+  t = jnp.where(e_ok, jnp.where(a_ok, t_gen, jnp.clip(f / se, 0.0, 1.0)), 0.0)
   diff = (p0 + s[..., None] * d1) - (q0 + t[..., None] * d2)
   return jnp.sqrt(jnp.sum(diff * diff, -1))
 

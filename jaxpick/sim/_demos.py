@@ -87,15 +87,16 @@ def _demo_one(key, berry, t_max: int, t_min: int, t_hi: int):
                 lo + 1e-3, hi - 1e-3)
   delta = 0.12 * jax.random.normal(k_via, (7,), dt)
   s_grid = jnp.linspace(0.0, 1.0, 65, dtype=dt)[:, None]
-  path = (1 - s_grid) * q0 + s_grid * qg + 4 * s_grid * (1 - s_grid) * delta
-  inside = jnp.all((path > lo + 1e-3) & (path < hi - 1e-3), axis=0)
+  path = (1 - s_grid) * q0[None] + s_grid * qg[None] + 4 * s_grid * (1 - s_grid) * delta[None]
+  inside = jnp.all((path > lo[None] + 1e-3) & (path < hi[None] - 1e-3), axis=0)
   delta = jnp.where(inside, delta, 0.0)
   length = jax.random.randint(k_len, (), t_min, t_hi + 1)
   t = jnp.arange(t_max)
-  tau = jnp.clip(t / (length - 1).astype(dt), 0.0, 1.0).astype(dt)[:, None]
+  tau = jnp.clip(t.astype(dt) / (length - 1).astype(dt), 0.0, 1.0)[:, None]
   s = min_jerk(tau)
-  q = (1 - s) * q0 + s * qg + 4 * s * (1 - s) * delta
-  q = jnp.where(t[:, None] >= length - 1, qg, q)  # exact padding with the last value
+  q = (1 - s) * q0[None] + s * qg[None] + 4 * s * (1 - s) * delta[None]
+  pad = jnp.broadcast_to((t >= length - 1)[:, None], q.shape)
+  q = jnp.where(pad, jnp.broadcast_to(qg, q.shape), q)  # exact padding with the last value
   return q, length, goal, resid
 
 

@@ -170,7 +170,7 @@ def _fmt(v) -> str:
 
 
 def arm_xml(menagerie: str | os.PathLike | None = None, *, substeps: int = DEFAULT_SUBSTEPS,
-            scene_xml: str = "", camera_fovy: float = 58.0) -> str:
+            scene_xml: str = "", camera_fovy: float = 43.082) -> str:
   """The derived MJCF text: the arm (see module docstring) plus optional scene worldbody XML.
 
   Args:
@@ -178,7 +178,8 @@ def arm_xml(menagerie: str | os.PathLike | None = None, *, substeps: int = DEFAU
     substeps: physics steps per 30 Hz control step (timestep = 1 / (30 * substeps) s).
     scene_xml: extra ``<worldbody>`` children (the plant), e.g. from
       :func:`jaxpick.sim.scene_xml`.
-    camera_fovy: vertical field of view of the ``eye_in_hand`` camera, degrees.
+    camera_fovy: vertical field of view of the ``eye_in_hand`` camera, degrees (default:
+      ``CameraParams().fovy``, 720 px at fy = 912 px).
 
   Returns:
     A self-contained MJCF string (no mesh files).

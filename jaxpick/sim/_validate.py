@@ -84,11 +84,11 @@ def _metrics_one(q, qd, q_ref, target, *, geom, thr: Thresholds, dynamics: bool,
   dt_ = q.dtype
   dt = _model.CONTROL_DT
   p = jax.vmap(lambda x: K._ee_pose_one(x)[0])(q)
-  dist = jnp.linalg.norm(p - target, axis=-1)
+  dist = jnp.linalg.norm(p - target[None], axis=-1)
   reached = dist <= thr.reach_tol
   ttr = jnp.where(jnp.any(reached), jnp.argmax(reached).astype(dt_) * dt, jnp.inf)
   lo, hi = (jnp.asarray(x, dt_) for x in _model.joint_limits())
-  jl = jnp.max(jnp.maximum(jnp.maximum(lo - q, q - hi), 0.0))
+  jl = jnp.max(jnp.maximum(jnp.maximum(lo[None] - q, q - hi[None]), 0.0))
   cl = jax.vmap(lambda x: _collision.clearances(x, geom))(q)
   inf = jnp.asarray(jnp.inf, dt_)
   c_plant = jnp.min(cl["plant"]) if cl["plant"].shape[-1] else inf
@@ -99,9 +99,9 @@ def _metrics_one(q, qd, q_ref, target, *, geom, thr: Thresholds, dynamics: bool,
   acc = jnp.max(jnp.abs(jnp.diff(qd, axis=0)), axis=0) / dt
   vmax, amax, tmax, ff, kp, kv, ulo, uhi = (jnp.asarray(c, dt_) for c in m_consts)
   if dynamics:
-    u = jnp.clip(q_ref[1:] + ff * (q_ref[1:] - q_ref[:-1]) / dt, ulo, uhi)
-    tau = kp * (u - q[1:]) - kv * qd[1:]
-    torque = jnp.max(jnp.abs(tau) / tmax)
+    u = jnp.clip(q_ref[1:] + ff[None] * (q_ref[1:] - q_ref[:-1]) / dt, ulo[None], uhi[None])
+    tau = kp[None] * (u - q[1:]) - kv[None] * qd[1:]
+    torque = jnp.max(jnp.abs(tau) / tmax[None])
     track = jnp.max(jnp.abs(q - q_ref))
   else:
     torque = jnp.zeros((), dt_)
