@@ -55,8 +55,21 @@ def control_targets(traj: np.ndarray, substeps: int, ff: np.ndarray) -> np.ndarr
   return ctrl.reshape(traj.shape[0], -1, traj.shape[2])
 
 
+@contextlib.contextmanager
+def mjx_numpy_config():
+  """MJX's own code relies on rank promotion and standard dtype promotion: allow them while
+  tracing it, whatever the caller configured (jaxpick's tests make both strict)."""
+  with jax.numpy_rank_promotion("allow"), jax.numpy_dtype_promotion("standard"):
+    yield
+
+
 def _mjx_one(mx, mjx, traj, substeps, ff):
   """One rollout (T, 7) -> (q (T, 7), qd (T, 7)) in MJX."""
+  with mjx_numpy_config():
+    return _mjx_one_impl(mx, mjx, traj, substeps, ff)
+
+
+def _mjx_one_impl(mx, mjx, traj, substeps, ff):
   ff = jnp.asarray(ff, traj.dtype)
   d = mjx.make_data(mx)
   d = d.replace(qpos=traj[0], qvel=jnp.zeros_like(traj[0]), ctrl=traj[0])
@@ -83,7 +96,8 @@ def _mjx_one(mx, mjx, traj, substeps, ff):
 def mjx_model(scene_xml: str = "", substeps: int = _model.DEFAULT_SUBSTEPS):
   """The derived model on the default device (``mjx.put_model``), cached."""
   mjx = import_mjx()
-  return mjx.put_model(_model.load_model(scene_xml, substeps))
+  with mjx_numpy_config():
+    return mjx.put_model(_model.load_model(scene_xml, substeps))
 
 
 def make_mjx_rollout(scene_xml: str = "", substeps: int = _model.DEFAULT_SUBSTEPS):

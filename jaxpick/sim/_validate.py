@@ -51,7 +51,8 @@ class ValidationResult:
   Attributes:
     final_distance: (N,) tcp distance to the target at the last step, m.
     time_to_reach: (N,) first time the distance is within ``reach_tol``, s (inf: never).
-    joint_limit_violation: (N,) worst excursion beyond a joint limit, rad (0: none).
+    joint_limit_violation: (N,) worst excursion beyond a joint limit of the simulated or the
+      commanded angles, rad (0: none; the simulators clamp targets to the limits).
     min_clearance_plant, min_clearance_floor, min_clearance_self: (N,) smallest surface distance
       over the rollout, m (negative: penetration; inf when there is no plant).
     collision: (N,) any clearance below ``Thresholds.clearance``.
@@ -88,7 +89,8 @@ def _metrics_one(q, qd, q_ref, target, *, geom, thr: Thresholds, dynamics: bool,
   reached = dist <= thr.reach_tol
   ttr = jnp.where(jnp.any(reached), jnp.argmax(reached).astype(dt_) * dt, jnp.inf)
   lo, hi = (jnp.asarray(x, dt_) for x in _model.joint_limits())
-  jl = jnp.max(jnp.maximum(jnp.maximum(lo[None] - q, q - hi[None]), 0.0))
+  qq = jnp.concatenate([q, q_ref], 0)  # simulated and commanded angles
+  jl = jnp.max(jnp.maximum(jnp.maximum(lo[None] - qq, qq - hi[None]), 0.0))
   cl = jax.vmap(lambda x: _collision.clearances(x, geom))(q)
   inf = jnp.asarray(jnp.inf, dt_)
   c_plant = jnp.min(cl["plant"]) if cl["plant"].shape[-1] else inf
