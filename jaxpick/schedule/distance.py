@@ -59,10 +59,13 @@ def box_distance(a: ArrayLike, b: ArrayLike) -> Array:
   d = box_centres(b) - box_centres(a)
   dx = jnp.abs(d[..., 0])
   dy = jnp.abs(d[..., 1])
-  hyp = jnp.sqrt(dx * dx + dy * dy)
-  safe_hyp = jnp.where(hyp > 0, hyp, 1)
-  cos = jnp.where(hyp > 0, dx / safe_hyp, 0)
-  sin = jnp.where(hyp > 0, dy / safe_hyp, 1)
+  hyp2 = dx * dx + dy * dy
+  nonzero = hyp2 > 0
+  # The double where keeps gradients finite at coincident centres (d sqrt(0) is infinite).
+  safe_hyp = jnp.sqrt(jnp.where(nonzero, hyp2, 1))
+  hyp = jnp.where(nonzero, safe_hyp, 0)
+  cos = jnp.where(nonzero, dx / safe_hyp, 0)
+  sin = jnp.where(nonzero, dy / safe_hyp, 1)
   proj = jnp.where(cos > _COS_SWITCH, cos, sin)
   half = (a[..., 2] + b[..., 2]) / 2
   return hyp - half / proj

@@ -9,6 +9,7 @@ tie-break. Nothing depends on the order berries are listed in.
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import pathlib
@@ -32,6 +33,7 @@ def _rank_fn(method: str):
   return lambda b, r, o, m, d, k: random_ranks(b, r, m, key=k)
 
 
+@functools.lru_cache(maxsize=None)
 def _batched(method: str, keyed: bool):
   fn = _rank_fn(method)
   if not keyed:
