@@ -25,7 +25,7 @@ from jax.scipy.linalg import cho_factor, cho_solve
 
 from jaxpick.promp._basis import DEFAULT_WIDTH, basis_functions
 
-DEFAULT_JITTER = 1e-6
+DEFAULT_JITTER = 1e-9
 
 
 class WeightDistribution(NamedTuple):
@@ -62,33 +62,44 @@ def _weights_matrix(weights):
 def fit_weight_distribution(weights: jax.Array, mask: jax.Array | None = None, *,
                             num_dofs: int | None = None, block_diagonal: bool = False,
                             shrinkage: float | jax.Array | None = None,
+                            target: str = "per_dof",
                             jitter: float = DEFAULT_JITTER) -> WeightDistribution:
   """Fits ``N(mu, Sigma)`` to the weights of the demonstrations of one target.
 
   ``mu`` is the sample mean and ``S`` the unbiased sample covariance (``1 / (N - 1)``). With
   few demonstrations (N < D B, typically 10 demos and 56 weights) S is singular, so it is
-  shrunk towards its diagonal,
+  shrunk towards a target T,
 
-    Sigma = (1 - alpha) S + alpha diag(S) + jitter * mean(diag S) * I,
+    Sigma = (1 - alpha) S + alpha T + jitter * mean(diag S) * I,
 
-  with ``alpha`` estimated from the data (Schäfer & Strimmer's target D:
-  ``alpha = sum_{i != j} Var(s_ij) / sum_{i != j} s_ij^2``, clipped to [0, 1]) unless given.
-  The relative ``jitter`` keeps Sigma positive definite (Cholesky-able in float32).
+  with ``alpha`` estimated from the data unless given (Schäfer & Strimmer 2005:
+  ``alpha = sum_{(i,j) off T} Var(s_ij) / sum_{(i,j) off T} s_ij^2``, over the entries the
+  target sets to zero, clipped to [0, 1]).
+
+  Targets: ``"per_dof"`` (default) is the block-diagonal S (one ProMP per joint), so the
+  estimate interpolates between the joint-coupled and the per-DoF ProMP and keeps every
+  within-DoF correlation; it is positive definite once N - 1 >= B. ``"diagonal"`` is
+  diag(S). Beware the diagonal target with ill-determined weights (h = 0.07, lambda = 1e-12):
+  the weights then carry huge, exactly anti-correlated variance along the near-null
+  direction of Phi (the lab files' s1 ~ 1e4-1e6), which cancels in trajectory space; removing
+  those correlations turns it into trajectory variance of tens of rad.
 
   Args:
     weights: ``(N, D, B)`` or ``(N, D * B)`` weights of N demonstrations.
     mask: optional ``(N,)`` bool, which demonstrations to use (for padded groups under vmap;
       at least 2 must be True).
-    num_dofs: D, needed for ``block_diagonal`` when weights are ``(N, D * B)``.
-    block_diagonal: zero all cross-DoF blocks (one independent ProMP per joint).
+    num_dofs: D, needed for the per-DoF target/variant when weights are ``(N, D * B)``.
+    block_diagonal: zero all cross-DoF blocks (the per-DoF ProMP for comparison).
     shrinkage: fixed alpha in [0, 1] (None: estimated; 0: plain sample covariance).
-    jitter: relative diagonal loading.
+    target: ``"per_dof"`` or ``"diagonal"``.
+    jitter: diagonal loading relative to mean(diag S) (default 1e-9; keep it small, see
+      above: the mean diagonal is dominated by the ill-determined directions).
 
   Returns:
     :class:`WeightDistribution` with mean ``(D*B,)`` and cov ``(D*B, D*B)``.
 
   Raises:
-    ValueError: on bad shapes, or ``block_diagonal`` without a known D.
+    ValueError: on bad shapes, an unknown target, or a per-DoF request without a known D.
   """
   weights = jnp.asarray(weights)
   if weights.ndim == 3:
@@ -103,23 +114,27 @@ def fit_weight_distribution(weights: jax.Array, mask: jax.Array | None = None, *
   s = xc.T @ xc / jnp.maximum(cnt - 1, 1)
   diag = jnp.diagonal(s)
   eye = jnp.eye(p, dtype=dtype)
+  if target not in ("per_dof", "diagonal"):
+    raise ValueError(f"fit_weight_distribution: target must be 'per_dof' or 'diagonal', got "
+                     f"{target!r}")
+  if (target == "per_dof" or block_diagonal) and num_dofs is None:
+    raise ValueError("fit_weight_distribution: the per-DoF target/variant needs num_dofs for "
+                     "(N, D*B) weights")
+  keep = block_mask(num_dofs, p // num_dofs, dtype) if target == "per_dof" else eye
   if shrinkage is None:
     # Schäfer & Strimmer (2005): Var(s_ij) = n / (n-1)^3 sum_k (w_kij - mean_k w_kij)^2 with
     # w_kij = xc_ki xc_kj.
     wk = xc[:, :, None] * xc[:, None, :]  # (N, p, p)
     wbar = wk.sum(0) / cnt
     var_s = ((wk - wbar[None]) ** 2 * m[:, None, None]).sum(0) * cnt / jnp.maximum(cnt - 1, 1) ** 3
-    off = 1 - eye
+    off = 1 - keep
     den = (s * s * off).sum()
     alpha = jnp.where(den > 0, (var_s * off).sum() / jnp.where(den > 0, den, 1), 1.0)
     alpha = jnp.clip(alpha, 0.0, 1.0)
   else:
     alpha = jnp.asarray(shrinkage, dtype)
-  cov = (1 - alpha) * s + alpha * jnp.diag(diag)
+  cov = (1 - alpha) * s + alpha * (s * keep)
   if block_diagonal:
-    if num_dofs is None:
-      raise ValueError("fit_weight_distribution: block_diagonal needs num_dofs for (N, D*B) "
-                       "weights")
     cov = cov * block_mask(num_dofs, p // num_dofs, dtype)
   scale = jnp.maximum(jnp.mean(diag), jnp.finfo(dtype).tiny)
   cov = cov + jnp.asarray(jitter, dtype) * scale * eye

@@ -162,3 +162,31 @@ def test_conditioning_dof_mismatch_raises():
   dist = promp.WeightDistribution(jnp.zeros(14), jnp.eye(14))
   with pytest.raises(ValueError, match="DoFs"):
     promp.condition(dist, 1.0, jnp.zeros(3))
+
+
+def test_per_dof_shrinkage_keeps_trajectory_variance_of_ill_determined_weights():
+  """With h = 0.07, lambda = 1e-12 noisy demos give weights with huge anti-correlated variance
+  along Phi's near-null direction; the per-DoF target keeps it cancelling in trajectory space,
+  a diagonal target does not (documented pitfall)."""
+  from tests.promp.helpers import synthetic_demos
+  rng = np.random.default_rng(7)
+  q, lengths, _ = synthetic_demos(rng, 10, num_dofs=3, noise=1e-3, t_min=150, t_max=300,
+                                  weight_scale=0.01)
+  w = promp.fit_weights(jnp.asarray(q, jnp.float32), lengths)
+  phi = promp.basis_matrix(100)
+  traj_var = np.asarray(promp.reconstruct(w, phi), np.float64).var(0, ddof=1)  # (T, D)
+  per_dof = promp.fit_weight_distribution(w)
+  diag = promp.fit_weight_distribution(w, target="diagonal")
+  v_pd = np.diagonal(np.asarray(promp.trajectory_step_cov(per_dof, phi)), axis1=1, axis2=2)
+  v_dg = np.diagonal(np.asarray(promp.trajectory_step_cov(diag, phi)), axis1=1, axis2=2)
+  # Shrinkage only touches cross-DoF entries, so per-DoF marginals equal the sample ones.
+  np.testing.assert_allclose(v_pd, traj_var, rtol=2e-2, atol=1e-6)
+  assert v_dg.max() > 100 * traj_var.max()
+
+
+def test_unknown_target_and_missing_num_dofs_raise():
+  w = jnp.zeros((5, 16))
+  with pytest.raises(ValueError, match="target"):
+    promp.fit_weight_distribution(w, target="identity", num_dofs=2)
+  with pytest.raises(ValueError, match="num_dofs"):
+    promp.fit_weight_distribution(w)

@@ -1,0 +1,513 @@
+"""The ProMP evaluation report: real lab distributions and (simulated) demonstration sets.
+
+:func:`promp_report` is what ``scripts/eval_promp.py`` and the README's main job call. It
+writes PNG plots and ``report.json`` under ``out_dir`` and returns the report as a dict.
+
+Parts:
+  * ``lab_files``: sound/corrupt count of the lab's joint-space (and task-space) files, the
+    start and end poses of the mean trajectories, and samples of the distributions.
+  * a demonstration-set part (:func:`demo_set_report`) for each demo source: the simulated
+    demonstrations (``runs/demos/demos.npz`` or ``--demos``) and ``lab_resampled``, pseudo-
+    demonstrations drawn from the sound lab distributions (10 per file, 150-300 steps), so the
+    whole pipeline also runs on real-derived data. Per target (demos grouped by
+    ``(cluster_id, target_id)``) it reports reconstruction RMSE of every demo from its
+    weights, KL(leave-one-out fit || full fit), the effect of joint coupling (KL between the
+    full and the per-DoF fit, held-out log-likelihood under each, nearest-demo RMSE of
+    samples), and the conditioning error at the held-out demo's final configuration.
+  * optional ``validation`` through a ``validate_fn`` hook (``jaxpick.sim.validate`` when the
+    simulation package provides it).
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import math
+import os
+import pathlib
+import time
+from typing import Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxpick.promp import _io
+from jaxpick.promp._basis import basis_functions, basis_matrix, basis_matrix_np
+from jaxpick.promp._distributions import (WeightDistribution, condition,
+                                          fit_weight_distribution, sample_trajectories,
+                                          trajectory_mean, trajectory_step_cov)
+from jaxpick.promp._kl import gaussian_kl
+from jaxpick.promp._regression import fit_weights, reconstruct, resample_to_phase
+
+JOINT_NAMES = tuple(f"q{i}" for i in range(1, 8))
+DEFAULT_COND_NOISE = 1e-6  # rad^2 via-point variance used for conditioning in the report
+
+
+# ----------------------------------------------------------------------------------------
+# Demonstration sets.
+
+
+def group_demos(cluster_id: np.ndarray, target_id: np.ndarray):
+  """Groups demonstrations by target ``(cluster_id, target_id)`` on the host.
+
+  Returns:
+    ``(index (G, N_max) int, mask (G, N_max) bool, keys [(cluster, target)] * G)``; padded
+    slots point at demo 0 and are masked out.
+  """
+  pairs = np.stack([np.asarray(cluster_id), np.asarray(target_id)], 1)
+  keys, inv = np.unique(pairs, axis=0, return_inverse=True)
+  inv = inv.reshape(-1)
+  counts = np.bincount(inv, minlength=len(keys))
+  n_max = int(counts.max())
+  index = np.zeros((len(keys), n_max), np.int64)
+  mask = np.zeros((len(keys), n_max), bool)
+  fill = np.zeros(len(keys), np.int64)
+  for i, g in enumerate(inv):
+    index[g, fill[g]] = i
+    mask[g, fill[g]] = True
+    fill[g] += 1
+  return index, mask, [tuple(int(v) for v in k) for k in keys]
+
+
+def _logpdf(x, dist):
+  chol = jnp.linalg.cholesky(dist.cov)
+  z = jax.scipy.linalg.solve_triangular(chol, x - dist.mean, lower=True)
+  k = x.shape[-1]
+  return -0.5 * (jnp.sum(z * z) + 2 * jnp.sum(jnp.log(jnp.diagonal(chol)))
+                 + k * math.log(2 * math.pi))
+
+
+@functools.partial(jax.jit, static_argnames=("num_dofs",))
+def _group_stats(w, mask, q_end, q_grid, *, num_dofs):
+  """Per target: full/block fits, leave-one-out KL, held-out log-likelihood, conditioning.
+
+  Args:
+    w: (G, N, D*B) weights; mask (G, N); q_end (G, N, D) final configurations;
+      q_grid (G, N, T, D) demos resampled to the phase grid.
+  """
+  n = w.shape[1]
+  phi = basis_functions(jnp.linspace(0.0, 1.0, q_grid.shape[2], dtype=w.dtype))
+  psi_end = basis_functions(jnp.asarray(1.0, w.dtype))
+
+  def one_group(wg, mg, qe, qg):
+    full = fit_weight_distribution(wg, mg, num_dofs=num_dofs)
+    blk = fit_weight_distribution(wg, mg, num_dofs=num_dofs, block_diagonal=True)
+    kl_cpl = gaussian_kl(full.mean, full.cov, blk.mean, blk.cov)
+
+    def leave(i):
+      mi = mg & (jnp.arange(n) != i)
+      lf = fit_weight_distribution(wg, mi, num_dofs=num_dofs)
+      lb = fit_weight_distribution(wg, mi, num_dofs=num_dofs, block_diagonal=True)
+      kl_loo = gaussian_kl(lf.mean, lf.cov, full.mean, full.cov)
+      kl_loo_b = gaussian_kl(lb.mean, lb.cov, blk.mean, blk.cov)
+      ll_f, ll_b = _logpdf(wg[i], lf), _logpdf(wg[i], lb)
+      c = condition(lf, 1.0, qe[i], DEFAULT_COND_NOISE)
+      end_err = jnp.max(jnp.abs(psi_end @ c.mean.reshape(num_dofs, -1).T - qe[i]))
+      rmse_c = jnp.sqrt(jnp.mean((trajectory_mean(c, phi) - qg[i]) ** 2))
+      rmse_u = jnp.sqrt(jnp.mean((trajectory_mean(lf, phi) - qg[i]) ** 2))
+      return kl_loo, kl_loo_b, ll_f, ll_b, end_err, rmse_c, rmse_u
+
+    per = jax.vmap(leave)(jnp.arange(n))
+    return full, blk, kl_cpl, per
+
+  return jax.vmap(one_group)(w, mask, q_end, q_grid)
+
+
+@functools.partial(jax.jit, static_argnames=("num_samples",))
+def _sample_realism(full, blk, q_grid, mask, key, *, num_samples):
+  """Nearest-demo RMSE of samples from the full and the per-DoF fit, per target."""
+  phi = basis_functions(jnp.linspace(0.0, 1.0, q_grid.shape[2], dtype=q_grid.dtype))
+
+  def one(f, b, qg, m, k):
+    kf, kb = jax.random.split(k)
+    out = []
+    for dist, kk in ((f, kf), (b, kb)):
+      ys = sample_trajectories(dist, phi, num_samples, key=kk)  # (S, T, D)
+      d = jnp.sqrt(jnp.mean((ys[:, None] - qg[None]) ** 2, axis=(2, 3)))  # (S, N)
+      d = jnp.where(m[None], d, jnp.inf)
+      out.append(jnp.mean(jnp.min(d, axis=1)))
+    return jnp.stack(out)
+
+  keys = jax.random.split(key, q_grid.shape[0])
+  return jax.vmap(one)(full, blk, q_grid, mask, keys)
+
+
+def _summary(x, mask=None):
+  x = np.asarray(x, np.float64)
+  if mask is not None:
+    x = x[np.asarray(mask)]
+  x = x[np.isfinite(x)] if x.size else x
+  if x.size == 0:
+    return {"n": 0}
+  return {"n": int(x.size), "mean": float(x.mean()), "median": float(np.median(x)),
+          "p95": float(np.percentile(x, 95)), "max": float(x.max()), "min": float(x.min())}
+
+
+def demo_set_report(q: np.ndarray, lengths: np.ndarray, cluster_id: np.ndarray,
+                    target_id: np.ndarray, *, key: jax.Array, num_samples: int = 64,
+                    num_steps: int = 100, name: str = "demos", out_dir=None,
+                    targets: np.ndarray | None = None,
+                    validate_fn: Callable | None = None) -> dict:
+  """Fits ProMPs per target on a demonstration set and evaluates them.
+
+  Args:
+    q: ``(M, T_max, 7)`` joint trajectories padded with their last value.
+    lengths: ``(M,)`` valid steps.
+    cluster_id, target_id: ``(M,)``; a target is a ``(cluster_id, target_id)`` pair.
+    key: PRNG key for sampling.
+    num_samples: samples per target for the realism and validation checks.
+    num_steps: phase grid of the trajectory distributions.
+    name: label used in plots.
+    out_dir: where to write plots (None: no plots).
+    targets: optional ``(M, 3)`` target positions (base frame), for validation.
+    validate_fn: optional hook ``(trajectories (K, T, 7), targets (K, 3)) -> success (K,)``.
+
+  Returns:
+    A JSON-serialisable dict.
+  """
+  t0 = time.perf_counter()
+  q32 = jnp.asarray(q, jnp.float32)
+  lengths = np.asarray(lengths, np.int32)
+  m, _, d = q.shape
+  w = fit_weights(q32, lengths)  # (M, D, B)
+  b = w.shape[-1]
+  w.block_until_ready()
+  t_fit = time.perf_counter() - t0
+
+  # Reconstruction RMSE of each demo from its weights, on its own valid steps.
+  def recon_rmse(qi, wi, n):
+    ph = jnp.minimum(jnp.arange(qi.shape[0], dtype=jnp.float32) / (n - 1).astype(jnp.float32),
+                     1.0)
+    err = basis_functions(ph) @ wi.T - qi
+    valid = (jnp.arange(qi.shape[0]) < n).astype(jnp.float32)[:, None]
+    return jnp.sqrt(jnp.sum(err ** 2 * valid) / (n.astype(jnp.float32) * qi.shape[1]))
+  rmse = np.asarray(jax.jit(jax.vmap(recon_rmse))(q32, w, jnp.asarray(lengths)))
+
+  index, mask, keys = group_demos(cluster_id, target_id)
+  wg = jnp.asarray(np.asarray(w).reshape(m, -1)[index])
+  q_end = jnp.asarray(np.asarray(q)[np.arange(m), lengths - 1][index], jnp.float32)
+  q_grid_all = jax.jit(jax.vmap(resample_to_phase, in_axes=(0, 0, None)),
+                       static_argnums=2)(q32, jnp.asarray(lengths), num_steps)
+  q_grid = q_grid_all[jnp.asarray(index)]
+  mask_j = jnp.asarray(mask)
+  t1 = time.perf_counter()
+  full, blk, kl_cpl, per = _group_stats(wg, mask_j, q_end, q_grid, num_dofs=d)
+  kl_loo, kl_loo_b, ll_f, ll_b, end_err, rmse_c, rmse_u = (np.asarray(x) for x in per)
+  k_real, k_val = jax.random.split(key)
+  realism = np.asarray(_sample_realism(full, blk, q_grid, mask_j, k_real,
+                                       num_samples=num_samples))
+  t_stats = time.perf_counter() - t1
+  ok = mask & (mask.sum(1, keepdims=True) >= 3)  # LOO needs >= 2 demos left
+  lim_lo, lim_hi = _io.PANDA_Q_MIN, _io.PANDA_Q_MAX
+  mean_traj = np.asarray(jax.vmap(trajectory_mean, in_axes=(0, None))(
+      full, basis_matrix(num_steps)))
+
+  rep = {
+      "num_demos": int(m), "num_targets": len(keys), "demos_per_target": _summary(mask.sum(1)),
+      "length": _summary(lengths), "fit_seconds": t_fit, "stats_seconds": t_stats,
+      "reconstruction_rmse_rad": _summary(rmse),
+      "loo_kl_full": _summary(kl_loo, ok), "loo_kl_per_dof": _summary(kl_loo_b, ok),
+      "loo_kl_full_per_target_mean": [float(np.mean(kl_loo[g][ok[g]])) if ok[g].any()
+                                      else None for g in range(len(keys))],
+      "coupling": {
+          "kl_full_vs_per_dof": _summary(np.asarray(kl_cpl)),
+          "heldout_loglik_full": _summary(ll_f, ok),
+          "heldout_loglik_per_dof": _summary(ll_b, ok),
+          "heldout_loglik_gain_full_minus_per_dof": _summary(ll_f - ll_b, ok),
+          "fraction_heldout_better_under_full": float(np.mean((ll_f > ll_b)[ok]))
+          if ok.any() else None,
+          "sample_nearest_demo_rmse_full": _summary(realism[:, 0]),
+          "sample_nearest_demo_rmse_per_dof": _summary(realism[:, 1]),
+      },
+      "conditioning": {
+          "noise_rad2": DEFAULT_COND_NOISE,
+          "final_config_error_max_rad": _summary(end_err, ok),
+          "heldout_rmse_conditioned_rad": _summary(rmse_c, ok),
+          "heldout_rmse_unconditioned_rad": _summary(rmse_u, ok),
+      },
+      "mean_trajectories_within_joint_limits": float(np.mean(np.all(
+          (mean_traj >= lim_lo) & (mean_traj <= lim_hi), axis=(1, 2)))),
+      "mean_trajectories_within_joint_limits_per_joint": np.mean(np.all(
+          (mean_traj >= lim_lo) & (mean_traj <= lim_hi), axis=1), axis=0).tolist(),
+  }
+  if validate_fn is not None and targets is not None:
+    rep["validation"] = _validate(full, index, np.asarray(targets), validate_fn, k_val,
+                                  num_samples, num_steps)
+  if out_dir is not None:
+    rep["plots"] = _plot_demo_set(out_dir, name, q_grid, mask, full, blk, ll_f, ll_b, ok,
+                                  num_steps)
+  return rep
+
+
+def _validate(full, index, targets, validate_fn, key, num_samples, num_steps):
+  """Samples trajectories per target, validates them, picks the best sample per target."""
+  phi = basis_matrix(num_steps)
+  keys = jax.random.split(key, index.shape[0])
+  ys = jax.vmap(lambda f, k: sample_trajectories(f, phi, num_samples, key=k))(full, keys)
+  means = jax.vmap(trajectory_mean, in_axes=(0, None))(full, phi)
+  trajs = jnp.concatenate([means[:, None], ys], axis=1)  # sample 0 is the mean
+  g, s = trajs.shape[:2]
+  tg = jnp.asarray(np.repeat(targets[index[:, 0]][:, None], s, axis=1).reshape(g * s, 3),
+                   jnp.float32)
+  out = validate_fn(trajs.reshape(g * s, num_steps, -1), tg)
+  score = None
+  if isinstance(out, dict):
+    succ = np.asarray(out["success"]).reshape(g, s)
+    if "score" in out:
+      score = np.asarray(out["score"], np.float64).reshape(g, s)
+  else:
+    succ = np.asarray(out).reshape(g, s)
+  if score is None:
+    score = succ.astype(np.float64)
+  best = np.argmax(score, axis=1)
+  return {"samples_per_target": int(s - 1), "success_rate_mean_trajectory": float(succ[:, 0].mean()),
+          "success_rate_samples": float(succ[:, 1:].mean()),
+          "success_rate_per_target": [float(x) for x in succ[:, 1:].mean(1)],
+          "targets_with_a_successful_sample": float(np.mean(succ.any(1))),
+          "best_sample_index": [int(x) for x in best]}
+
+
+# ----------------------------------------------------------------------------------------
+# The lab's files.
+
+
+def lab_files_report(folder=None, *, key: jax.Array, num_samples: int = 200,
+                     num_steps: int = 100, out_dir=None, space: str = "joint") -> tuple[dict, list]:
+  """Counts sound/corrupt lab files, start/end poses, sample statistics.
+
+  Returns:
+    ``(report dict, sound records)``.
+  """
+  s = _io.load_lab_promps(folder, space=space)
+  rep = {"folder": s.folder, "num_files": s.num_files, "num_sound": len(s.sound),
+         "num_corrupt": len(s.corrupt), "corrupt": s.corrupt}
+  if space != "joint" or not s.sound:
+    return rep, list(s.sound)
+  mean, s1, v1 = s.stacked()
+  phi = basis_matrix_np(num_steps)
+  traj = np.einsum("tb,fdb->ftd", phi, mean)  # (F, T, D)
+  sd = np.sqrt(np.einsum("tb,fdb->ftd", phi, v1) ** 2 * s1[:, None, :])
+  rep["start_pose"] = {"mean": traj[:, 0].mean(0).tolist(), "min": traj[:, 0].min(0).tolist(),
+                       "max": traj[:, 0].max(0).tolist()}
+  rep["end_pose"] = {"mean": traj[:, -1].mean(0).tolist(), "min": traj[:, -1].min(0).tolist(),
+                     "max": traj[:, -1].max(0).tolist()}
+  rep["trajectory_std_max_rad"] = sd.max(axis=(0, 1)).tolist()
+  rep["weight_s1"] = _summary(s1)
+  # Samples of each sound distribution (exact, rank 1 per DoF).
+  dists = WeightDistribution(jnp.asarray(mean.reshape(len(mean), -1), jnp.float32),
+                             jnp.asarray(np.stack([p.weight_cov() for p in s.sound]),
+                                         jnp.float32))
+  keys = jax.random.split(key, len(mean))
+  phi_j = basis_matrix(num_steps)
+  ys = np.asarray(jax.jit(jax.vmap(lambda dd, k: sample_trajectories(dd, phi_j, num_samples,
+                                                                     key=k)))(dists, keys))
+  inside = (ys >= _io.PANDA_Q_MIN) & (ys <= _io.PANDA_Q_MAX)  # (F, S, T, D)
+  rep["samples_per_file"] = num_samples
+  rep["fraction_samples_within_joint_limits"] = float(np.all(inside, axis=(2, 3)).mean())
+  rep["fraction_samples_within_joint_limits_per_joint"] = np.all(inside, axis=2).mean(
+      axis=(0, 1)).tolist()
+  tol = 0.02  # rad
+  rep["fraction_samples_within_joint_limits_tol_0.02"] = float(np.all(
+      (ys >= _io.PANDA_Q_MIN - tol) & (ys <= _io.PANDA_Q_MAX + tol), axis=(2, 3)).mean())
+  rep["sample_vs_predicted_std_max_abs_diff_rad"] = float(np.abs(ys.std(1) - sd).max())
+  if out_dir is not None:
+    rep["plots"] = [_plot_lab_fans(out_dir, traj, sd, ys, [p.name for p in s.sound])]
+  return rep, list(s.sound)
+
+
+def lab_pseudo_demos(records, *, key: jax.Array, n_per_target: int = 10, t_min: int = 150,
+                     t_max: int = 300, noise_std: float = 1e-3):
+  """Pseudo-demonstrations from lab distributions: sampled weights on random durations.
+
+  Each demo draws weights from the file's distribution, a duration in [t_min, t_max] steps,
+  evaluates Phi on its own phase grid and adds i.i.d. noise of ``noise_std`` rad.
+
+  Returns:
+    ``(q (M, t_max, 7) float32, lengths (M,), cluster_id (M,) zeros, target_id (M,))``.
+  """
+  f = len(records)
+  mean = jnp.asarray(np.stack([r.mean.reshape(-1) for r in records]), jnp.float32)
+  cov = jnp.asarray(np.stack([r.weight_cov() for r in records]), jnp.float32)
+  d, b = records[0].mean.shape
+  kw, kl, kn = jax.random.split(key, 3)
+  from jaxpick.promp._distributions import sample_weights
+  w = jax.vmap(lambda mu, c, k: sample_weights(WeightDistribution(mu, c), n_per_target, key=k))(
+      mean, cov, jax.random.split(kw, f)).reshape(f * n_per_target, d, b)
+  lengths = jax.random.randint(kl, (f * n_per_target,), t_min, t_max + 1)
+
+  def one(wi, n, k):
+    ph = jnp.minimum(jnp.arange(t_max, dtype=jnp.float32) / (n - 1).astype(jnp.float32), 1.0)
+    qi = basis_functions(ph) @ wi.T + noise_std * jax.random.normal(k, (t_max, d))
+    last = qi[n - 1]
+    return jnp.where((jnp.arange(t_max) >= n)[:, None], last[None], qi)
+  q = jax.jit(jax.vmap(one))(w, lengths, jax.random.split(kn, f * n_per_target))
+  tid = np.repeat(np.arange(f), n_per_target).astype(np.int32)
+  return np.asarray(q), np.asarray(lengths, np.int32), np.zeros_like(tid), tid
+
+
+# ----------------------------------------------------------------------------------------
+# Plots (host side, matplotlib Agg).
+
+
+def _plt():
+  import matplotlib
+  matplotlib.use("Agg")
+  import matplotlib.pyplot as plt
+  return plt
+
+
+def _plot_lab_fans(out_dir, traj, sd, ys, names, which=(0, 10, 40, 80)):
+  plt = _plt()
+  which = [i for i in which if i < len(traj)]
+  fig, axes = plt.subplots(len(which), 7, figsize=(21, 2.6 * len(which)), squeeze=False)
+  z = np.linspace(0, 1, traj.shape[1])
+  for r, i in enumerate(which):
+    for j in range(7):
+      ax = axes[r, j]
+      for y in ys[i, :20, :, j]:
+        ax.plot(z, y, color="0.7", lw=0.5)
+      ax.fill_between(z, traj[i, :, j] - 2 * sd[i, :, j], traj[i, :, j] + 2 * sd[i, :, j],
+                      alpha=0.3, color="C0")
+      ax.plot(z, traj[i, :, j], color="C0")
+      ax.axhline(_io.PANDA_Q_MIN[j], color="C3", lw=0.5, ls="--")
+      ax.axhline(_io.PANDA_Q_MAX[j], color="C3", lw=0.5, ls="--")
+      if r == 0:
+        ax.set_title(JOINT_NAMES[j])
+      if j == 0:
+        ax.set_ylabel(f"file {names[i]}\nrad")
+      if r == len(which) - 1:
+        ax.set_xlabel("phase z")
+  fig.suptitle("Lab ProMPs (joint space): mean +- 2 sigma, 20 samples (grey), joint limits (red)")
+  fig.tight_layout()
+  path = pathlib.Path(out_dir) / "promp_lab_fans.png"
+  fig.savefig(path, dpi=80)
+  plt.close(fig)
+  return str(path)
+
+
+def _plot_demo_set(out_dir, name, q_grid, mask, full, blk, ll_f, ll_b, ok, num_steps):
+  plt = _plt()
+  phi = basis_matrix(num_steps)
+  g = 0
+  mean = np.asarray(trajectory_mean(jax.tree.map(lambda x: x[g], full), phi))
+  sd = np.sqrt(np.diagonal(np.asarray(trajectory_step_cov(jax.tree.map(lambda x: x[g], full),
+                                                          phi)), axis1=1, axis2=2))
+  z = np.linspace(0, 1, num_steps)
+  fig, axes = plt.subplots(1, 7, figsize=(21, 3))
+  qg = np.asarray(q_grid[g])[mask[g]]
+  for j in range(7):
+    ax = axes[j]
+    for y in qg[:, :, j]:
+      ax.plot(z, y, color="0.5", lw=0.7)
+    ax.fill_between(z, mean[:, j] - 2 * sd[:, j], mean[:, j] + 2 * sd[:, j], alpha=0.3)
+    ax.plot(z, mean[:, j], color="C0")
+    ax.set_title(JOINT_NAMES[j])
+    ax.set_xlabel("phase z")
+  fig.suptitle(f"{name}: target 0, demos (grey) and the joint-coupled ProMP mean +- 2 sigma")
+  fig.tight_layout()
+  p1 = pathlib.Path(out_dir) / f"promp_{name}_fan.png"
+  fig.savefig(p1, dpi=80)
+  plt.close(fig)
+  fig, ax = plt.subplots(figsize=(5, 4))
+  lf, lb = np.asarray(ll_f)[ok], np.asarray(ll_b)[ok]
+  ax.scatter(lb, lf, s=6)
+  lo, hi = np.percentile(np.concatenate([lf, lb]), [1, 99]) if lf.size else (0, 1)
+  ax.plot([lo, hi], [lo, hi], "k--", lw=0.8)
+  ax.set_xlim(lo, hi)
+  ax.set_ylim(lo, hi)
+  ax.set_xlabel("held-out log-lik, per-DoF ProMP")
+  ax.set_ylabel("held-out log-lik, joint-coupled ProMP")
+  ax.set_title(f"{name}: joint coupling (leave-one-out)")
+  fig.tight_layout()
+  p2 = pathlib.Path(out_dir) / f"promp_{name}_coupling.png"
+  fig.savefig(p2, dpi=80)
+  plt.close(fig)
+  return [str(p1), str(p2)]
+
+
+# ----------------------------------------------------------------------------------------
+# Entry point.
+
+
+def default_validate_fn():
+  """``jaxpick.sim.validate`` when the simulation package provides it, else ``None``."""
+  try:
+    from jaxpick import sim
+  except ImportError:
+    return None
+  return getattr(sim, "validate", None)
+
+
+def promp_report(data_dir=None, demos=None, out_dir="runs/promp", *, seed: int = 0,
+                 num_samples: int = 64, validate_fn: Callable | None | str = "auto",
+                 lab_pseudo: bool = True) -> dict:
+  """Runs the ProMP evaluation and writes ``report.json`` and PNG plots to ``out_dir``.
+
+  Args:
+    data_dir: the ``franka_rtp_promp`` folder (default: the bundled data).
+    demos: path of a demonstration ``.npz`` (``jaxpick.sim.load_demos`` format); default
+      ``runs/demos/demos.npz`` when it exists, else none.
+    out_dir: output folder.
+    seed: root seed (one key per part via ``fold_in``).
+    num_samples: samples per target for realism/validation.
+    validate_fn: ``(trajectories (K, T, 7), targets (K, 3)) -> success (K,)`` or a dict with
+      ``success`` (and optionally ``score``); ``"auto"`` uses ``jaxpick.sim.validate`` if it
+      exists; ``None`` skips validation.
+    lab_pseudo: also run the demo-set analysis on pseudo-demos drawn from the lab files.
+
+  Returns:
+    The report dict (also written to ``out_dir/report.json``).
+  """
+  out_dir = pathlib.Path(out_dir)
+  os.makedirs(out_dir, exist_ok=True)
+  root = jax.random.key(seed)
+  if validate_fn == "auto":
+    validate_fn = default_validate_fn()
+  if data_dir is None:
+    from jaxpick._paths import data_path
+    data_dir = data_path("franka_rtp_promp")
+  data_dir = pathlib.Path(data_dir)
+  rep = {"backend": jax.default_backend(), "device": str(jax.devices()[0])}
+  t0 = time.perf_counter()
+  lab, records = lab_files_report(data_dir / "joint_space", key=jax.random.fold_in(root, 0),
+                                  out_dir=out_dir)
+  rep["lab_joint_space"] = lab
+  if (data_dir / "task_space").is_dir():
+    rep["lab_task_space"], _ = lab_files_report(data_dir / "task_space", space="task",
+                                                key=jax.random.fold_in(root, 1))
+  if lab_pseudo and records:
+    q, n, cid, tid = lab_pseudo_demos(records, key=jax.random.fold_in(root, 2))
+    targets = None
+    if validate_fn is not None:
+      from jaxpick.sim import forward_kinematics
+      phi = basis_matrix_np(2)
+      end = np.stack([r.mean @ phi[-1] for r in records])  # mean final pose per file
+      targets = np.asarray(forward_kinematics(jnp.asarray(end, jnp.float32)))[tid]
+    rep["lab_resampled"] = demo_set_report(
+        q, n, cid, tid, key=jax.random.fold_in(root, 3), num_samples=num_samples,
+        name="lab_resampled", out_dir=out_dir, targets=targets, validate_fn=validate_fn)
+  if demos is None and pathlib.Path("runs/demos/demos.npz").is_file():
+    demos = "runs/demos/demos.npz"
+  if demos is not None:
+    from jaxpick.sim import load_demos
+    dd = load_demos(demos)
+    rep["sim_demos"] = demo_set_report(
+        dd["q"], dd["length"], dd["cluster_id"], dd["target_id"],
+        key=jax.random.fold_in(root, 4), num_samples=num_samples, name="sim_demos",
+        out_dir=out_dir, targets=dd["target_pos"], validate_fn=validate_fn)
+    rep["sim_demos"]["path"] = str(demos)
+  rep["validation_hook"] = ("jaxpick.sim.validate" if validate_fn is default_validate_fn()
+                            and validate_fn is not None else
+                            ("custom" if validate_fn is not None else "none (not available)"))
+  rep["seconds"] = time.perf_counter() - t0
+  (out_dir / "report.json").write_text(json.dumps(rep, indent=1, default=_json_default))
+  return rep
+
+
+def _json_default(o):
+  if isinstance(o, (np.floating, np.integer)):
+    return o.item()
+  if isinstance(o, np.ndarray):
+    return o.tolist()
+  raise TypeError(f"not JSON serialisable: {type(o)}")
