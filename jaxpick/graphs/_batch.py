@@ -80,7 +80,10 @@ def pad_batch(graphs: Sequence[jraph.GraphsTuple], budget: Budget) -> jraph.Grap
   n, e, k = int(np.sum(g.n_node)), int(np.sum(g.n_edge)), len(g.n_node)
   if not budget.fits(n, e, k):
     raise ValueError(f"pad_batch: {k} graphs with {n} nodes and {e} edges do not fit {budget}")
-  return jraph.pad_with_graphs(g, budget.n_node, budget.n_edge, budget.n_graph)
+  g = jraph.pad_with_graphs(g, budget.n_node, budget.n_edge, budget.n_graph)
+  i32 = lambda a: np.asarray(a, np.int32)
+  return g._replace(senders=i32(g.senders), receivers=i32(g.receivers), n_node=i32(g.n_node),
+                    n_edge=i32(g.n_edge))
 
 
 def batches(graphs: Sequence[jraph.GraphsTuple], budget: Budget, *,

@@ -73,9 +73,11 @@ def _self_loop_inputs(num_nodes: int, senders: Array, receivers: Array, edges: A
                       edge_mask: Array | None):
   """Appends one self loop per node; drops (masks) existing self loops."""
   e = senders.shape[0]
+  senders = jnp.asarray(senders, jnp.int32)
+  receivers = jnp.asarray(receivers, jnp.int32)
   mask = jnp.ones((e,), bool) if edge_mask is None else edge_mask
   mask = mask & (senders != receivers)
-  loops = jnp.arange(num_nodes, dtype=senders.dtype)
+  loops = jnp.arange(num_nodes, dtype=jnp.int32)
   new_s = jnp.concatenate([senders, loops])
   new_r = jnp.concatenate([receivers, loops])
   new_mask = jnp.concatenate([mask, jnp.ones((num_nodes,), bool)])

@@ -32,6 +32,7 @@ class LossConfig:
     pick_temperature: ``pick``: target distribution q_i ~ exp(-(order_i - 1) / T) over the
       ripe nodes; 0 gives the one-hot human first pick (cross-entropy).
     max_order: static bound on order labels for the Plackett-Luce loss.
+    listwise_weight: ``pick``: add this times the Plackett-Luce loss of the whole order.
   """
   head: str = "first"
   pos_weight: float = 1.0
@@ -39,6 +40,7 @@ class LossConfig:
   num_classes: int = 5
   pick_temperature: float = 0.0
   max_order: int = 32
+  listwise_weight: float = 0.0
 
 
 def _masks(graph: jraph.GraphsTuple):
@@ -128,7 +130,11 @@ def loss_fn(outputs: Array, graph: jraph.GraphsTuple, config: LossConfig) -> Arr
     logp = graph_log_softmax(outputs[:, 0], graph, pick)
     q = pick_target(graph, pick, config.pick_temperature)
     ce = jraph.segment_sum(jnp.where(pick, -q * logp, 0), seg, g)
-    return _masked_mean(ce, has)
+    total = _masked_mean(ce, has)
+    if config.listwise_weight:
+      pl = _masked_mean(plackett_luce_nll(outputs[:, 0], graph, pick, config.max_order), has)
+      total = total + config.listwise_weight * pl
+    return total
   if head == "listwise":
     return _masked_mean(plackett_luce_nll(outputs[:, 0], graph, pick, config.max_order), has)
   raise ValueError(f"loss_fn: unknown head {head!r}")
@@ -147,7 +153,7 @@ def node_scores(outputs: Array, head: str) -> Array:
   """(N,) a score per node, higher = pick earlier, for any head."""
   if head == "order_class":
     p = jax.nn.softmax(outputs, -1)
-    return -jnp.sum(p * jnp.arange(1, outputs.shape[-1] + 1, dtype=p.dtype), -1)
+    return -jnp.sum(p * jnp.arange(1, outputs.shape[-1] + 1, dtype=p.dtype)[None], -1)
   return outputs[:, 0]
 
 

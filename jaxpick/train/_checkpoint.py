@@ -19,7 +19,7 @@ import jax
 import orbax.checkpoint as ocp
 
 # Fields that do not change the result of a run; a resume may change them.
-COSMETIC = ("progress", "plots")
+COSMETIC = ("progress", "plots", "baselines", "n_shuffles")
 
 
 class CheckpointError(RuntimeError):
@@ -34,12 +34,15 @@ def _manager(path: pathlib.Path) -> ocp.CheckpointManager:
 class RunCheckpoints:
   """The ``latest`` and ``best`` checkpoint managers of one work directory."""
 
-  def __init__(self, workdir: str | os.PathLike, config: dict[str, Any]):
+  def __init__(self, workdir: str | os.PathLike, config: dict[str, Any] | None):
     self.workdir = pathlib.Path(workdir)
     self.dir = self.workdir / "checkpoints"
-    self.config = dict(config)
-    self.dir.mkdir(parents=True, exist_ok=True)
-    self._check_config()
+    if config is not None:
+      self.config = dict(config)
+      self.dir.mkdir(parents=True, exist_ok=True)
+      self._check_config()
+    elif not self.dir.is_dir():
+      raise CheckpointError(f"{self.dir}: no checkpoints folder")
     self.latest = _manager(self.dir / "latest")
     self.best = _manager(self.dir / "best")
 
@@ -61,6 +64,11 @@ class RunCheckpoints:
     text = json.dumps(self.config, indent=1, sort_keys=True)
     path.write_text(text)
     (self.workdir / "config.json").write_text(text)
+
+  @classmethod
+  def open_existing(cls, workdir: str | os.PathLike) -> "RunCheckpoints":
+    """Opens a work dir's checkpoints for reading (no config check, nothing written)."""
+    return cls(workdir, None)
 
   def latest_step(self) -> int | None:
     return self.latest.latest_step()

@@ -54,6 +54,7 @@ class TrainConfig:
   pos_weight: float = 1.0
   first_two_positive: bool = False
   pick_temperature: float = 0.0
+  listwise_weight: float = 0.0
   # optimisation
   optimizer: str = "adamw"
   learning_rate: float = 3e-3
@@ -73,6 +74,7 @@ class TrainConfig:
   n_shuffles: int = 5
   progress: bool = True
   plots: bool = True
+  baselines: bool = True
 
   def __post_init__(self):
     object.__setattr__(self, "features", tuple(self.features))
@@ -110,7 +112,8 @@ class TrainConfig:
   def loss_config(self) -> LossConfig:
     return LossConfig(head=self.head, pos_weight=self.pos_weight,
                       first_two_positive=self.first_two_positive, num_classes=self.num_classes,
-                      pick_temperature=self.pick_temperature)
+                      pick_temperature=self.pick_temperature,
+                      listwise_weight=self.listwise_weight)
 
   def to_dict(self) -> dict[str, Any]:
     d = dataclasses.asdict(self)

@@ -200,8 +200,9 @@ def train_and_evaluate(config: TrainConfig, workdir: str | os.PathLike, *,
   if data.val:
     vm = evaluate(best_state.params, data.val, data.val_scenes, data.eval_budget, config)
     report["gat"] = {k: v for k, v in vm.items() if k != "ranks"}
-    report["baselines"] = baseline_metrics(data.val_scenes, n_shuffles=max(config.n_shuffles, 2),
-                                           seed=config.seed)
+    if config.baselines:
+      report["baselines"] = baseline_metrics(data.val_scenes,
+                                             n_shuffles=max(config.n_shuffles, 2), seed=config.seed)
     if config.plots:
       from jaxpick.schedule.report import heuristic_ranks
       from jaxpick.train._plots import write_report_plots

@@ -24,11 +24,17 @@ class TrainState:
   step: jax.Array
 
 
+@functools.lru_cache(maxsize=64)
 def create_optimizer(*, optimizer: str = "adamw", learning_rate: float = 3e-3,
                      weight_decay: float = 1e-4, schedule: str = "cosine",
                      warmup_steps: int = 0, total_steps: int = 1000,
                      grad_clip: float | None = 1.0) -> optax.GradientTransformation:
-  """optax chain: global-norm clipping, then Adam/AdamW with a (warmup-)cosine schedule."""
+  """optax chain: global-norm clipping, then Adam/AdamW with a (warmup-)cosine schedule.
+
+  Cached on its arguments: the same settings give the same object, so the jitted
+  :func:`train_step` (``tx`` is a static argument) compiles once per setting, also across
+  runs in one process (a resume, a sweep over seeds).
+  """
   if schedule == "cosine":
     lr = optax.warmup_cosine_decay_schedule(0.0, learning_rate, max(warmup_steps, 1),
                                             max(total_steps, warmup_steps + 2), learning_rate * 0.05)
@@ -41,9 +47,16 @@ def create_optimizer(*, optimizer: str = "adamw", learning_rate: float = 3e-3,
 
 def init_state(model: GATScheduler, tx: optax.GradientTransformation, example: jraph.GraphsTuple,
                *, key: jax.Array) -> TrainState:
-  """Initial parameters (from ``key``) and optimiser state."""
-  params = model.init(key, to_device(example))["params"]
-  return TrainState(params=params, opt_state=tx.init(params), step=jnp.zeros((), jnp.int32))
+  """Initial parameters (from ``key``) and optimiser state (one jitted call)."""
+  return _init_state(to_device(example), key, model=model, tx=tx)
+
+
+@functools.partial(jax.jit, static_argnames=("model", "tx"))
+def _init_state(example, key, *, model, tx):
+  params = model.init(key, example)["params"]
+  with jax.numpy_dtype_promotion("standard"):
+    opt_state = tx.init(params)
+  return TrainState(params=params, opt_state=opt_state, step=jnp.zeros((), jnp.int32))
 
 
 @functools.partial(jax.jit, static_argnames=("model", "loss_config", "tx"))
@@ -62,7 +75,10 @@ def train_step(state: TrainState, graph: jraph.GraphsTuple, key: jax.Array, *,
     return loss_fn(out, graph, loss_config)
 
   value, grads = jax.value_and_grad(loss)(state.params)
-  updates, opt_state = tx.update(grads, state.opt_state, state.params)
+  # optax's Adam bias correction mixes a Python float with an int32 count; allow the
+  # standard promotion there only (jaxpick itself is clean under strict promotion).
+  with jax.numpy_dtype_promotion("standard"):
+    updates, opt_state = tx.update(grads, state.opt_state, state.params)
   params = optax.apply_updates(state.params, updates)
   return TrainState(params=params, opt_state=opt_state, step=state.step + 1), value
 

@@ -1,0 +1,60 @@
+#!/usr/bin/env python
+"""Trains the GAT scheduler (thin wrapper over ``jaxpick.train.train_and_evaluate``).
+
+With no arguments it trains the default model (``configs/default.json``) on the bundled real
+data into ``runs/gat``, choosing the checkpoint on a holdout part of the training split and
+reporting it on the validation split beside min-max, easiness and random.
+
+Examples:
+  python scripts/train_gat.py
+  python scripts/train_gat.py --config configs/listwise.json --workdir runs/gat_listwise
+  python scripts/train_gat.py --set epochs=10 --set learning_rate=1e-3
+  python scripts/train_gat.py --data my_train.json --unripe my_unripe.json \\
+      --val-data my_val.json --val-unripe my_unripe.json
+"""
+
+import argparse
+import json
+import pathlib
+import sys
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+
+def main(argv=None):
+  ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+  ap.add_argument("--config", default=str(ROOT / "configs" / "default.json"),
+                  help="JSON config (default: configs/default.json)")
+  ap.add_argument("--workdir", default="runs/gat", help="output folder (default: runs/gat)")
+  ap.add_argument("--data", help="COCO instances for training (default: bundled train split)")
+  ap.add_argument("--unripe", help="unripe detections of --data")
+  ap.add_argument("--val-data", help="COCO instances to report on (default: bundled val split)")
+  ap.add_argument("--val-unripe", help="unripe detections of --val-data")
+  ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                  help="override a config field (JSON value), repeatable")
+  args = ap.parse_args(argv)
+  from jaxpick.train import load_config, train_and_evaluate
+  over = list(args.set)
+  for flag, key in ((args.data, "train_instances"), (args.unripe, "train_unripe"),
+                    (args.val_data, "val_instances"), (args.val_unripe, "val_unripe")):
+    if flag:
+      over.append(f"{key}={json.dumps(flag)}")
+  config = load_config(args.config, over)
+  report = train_and_evaluate(config, args.workdir)
+  report.pop("params", None)
+  g, b = report["gat"], report["baselines"]
+  rows = [("GAT (" + config.head + ")", g)] + [(k, b[k]) for k in
+                                                  ("min_max", "easiness", "random_shuffled")]
+  print(f"\nvalidation split ({report['n_val']} scenes), model chosen on a {report['n_holdout']}"
+        f"-scene holdout of train; best epoch {report['best_epoch']}, "
+        f"{report['train_seconds']:.0f} s")
+  print(f"{'method':<22}{'first-pick':>11}{'diagonal':>10}{'Kendall tau':>13}")
+  for name, m in rows:
+    print(f"{name:<22}{m['first_pick_accuracy']:>11.3f}{m['diagonal']:>10.3f}"
+          f"{m['kendall_tau']:>13.3f}")
+  print(f"report: {pathlib.Path(args.workdir) / 'report.json'}")
+  return 0
+
+
+if __name__ == "__main__":
+  sys.exit(main())

@@ -1,0 +1,166 @@
+"""Scene -> graph: features, topologies, padding; model equivariance and padding invariance."""
+
+import jax
+import jax.numpy as jnp
+import jraph
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from jaxpick.data import Scene
+from jaxpick.graphs import (TOPOLOGIES, Budget, GraphConfig, batches, budget_for, pad_batch,
+                            polygon_sides, scene_to_graph, scenes_to_graphs, undirected_edges)
+from jaxpick.models import GATScheduler
+
+ALL_FEATURES = ("box", "center", "occlusion", "leaf", "ripe", "occ_onehot", "min_dist",
+                "min_dist_rank", "n_ripe", "easiness", "minmax_rank")
+
+
+def random_scene(rng, n=None, name="s"):
+  n = int(rng.integers(2, 9)) if n is None else n
+  xy = rng.uniform(0, 1100, (n, 2))
+  wh = rng.uniform(30, 150, (n, 2))
+  ripe = rng.uniform(size=n) < 0.75
+  ripe[0] = True
+  occ = np.where(ripe, rng.integers(0, 4, n), -1)
+  order = np.zeros(n, int)
+  order[ripe] = rng.permutation(int(ripe.sum())) + 1
+  return Scene(file_name=name, width=1280, height=720, boxes=np.concatenate([xy, wh], 1),
+               ripe=ripe, occlusion=occ, order=order)
+
+
+@st.composite
+def scenes(draw, min_n=2, max_n=8):
+  seed = draw(st.integers(0, 2**31 - 1))
+  n = draw(st.integers(min_n, max_n))
+  return random_scene(np.random.default_rng(seed), n), seed
+
+
+def test_graph_fields_and_features():
+  sc = random_scene(np.random.default_rng(0), 6)
+  cfg = GraphConfig(features=ALL_FEATURES)
+  g = scene_to_graph(sc, cfg)
+  assert g.nodes["x"].shape == (6, cfg.num_features()) and g.nodes["x"].dtype == np.float32
+  np.testing.assert_array_equal(g.nodes["pickable"], sc.ripe)
+  np.testing.assert_array_equal(g.nodes["order"], np.where(sc.ripe, sc.order, 0))
+  np.testing.assert_allclose(g.nodes["x"][:, :4], sc.boxes / [1280, 720, 1280, 720], rtol=1e-6)
+  assert g.n_edge[0] == 6 * 5 and g.edges.shape == (30, 1)
+  assert np.all(g.edges >= 0) and np.all(np.isfinite(g.nodes["x"]))
+  onehot = g.nodes["x"][:, 9:14]   # after box 4, center 2, occlusion, leaf, ripe
+  np.testing.assert_array_equal(onehot.sum(1), 1)
+  np.testing.assert_array_equal(onehot[:, 4] == 1, ~sc.ripe)
+
+
+def test_config_errors():
+  with pytest.raises(ValueError, match="unknown node features"):
+    GraphConfig(features=("box", "index"))
+  with pytest.raises(ValueError, match="unknown topology"):
+    GraphConfig(topology="star")
+  with pytest.raises(ValueError, match="patch"):
+    scene_to_graph(random_scene(np.random.default_rng(0), 3), GraphConfig(features=("patch",)))
+
+
+@settings(max_examples=20)
+@given(scenes(min_n=2, max_n=9))
+def test_topologies_symmetric_and_polygon_is_a_cycle(sc_seed):
+  sc, _ = sc_seed
+  n = sc.n
+  rng = np.random.default_rng(1)
+  dist = rng.uniform(1, 100, (n, n))
+  dist = dist + dist.T
+  for topo in TOPOLOGIES:
+    pairs = undirected_edges(dist, topo, k=2)
+    assert all(0 <= i < j < n for i, j in pairs), topo
+    assert len(set(pairs)) == len(pairs)
+  sides = polygon_sides(dist)
+  deg = np.bincount(np.array(sides).ravel(), minlength=n)
+  if n == 2:
+    assert sides == [(0, 1)]
+  elif n == 3:
+    assert len(sides) == 2 and sorted(deg) == [1, 1, 2]
+  else:
+    assert len(sides) == n and np.all(deg == 2)   # a Hamiltonian cycle
+  full = set(undirected_edges(dist, "full"))
+  diag = set(undirected_edges(dist, "diagonals"))
+  if n > 3:
+    assert diag == full - {tuple(sorted(p)) for p in sides}
+  # bigi: nearest neighbour of every node is connected
+  big = set(undirected_edges(dist, "bigi"))
+  d = dist + np.diag(np.full(n, np.inf))
+  for i in range(n):
+    assert tuple(sorted((i, int(np.argmin(d[i]))))) in big
+
+
+def test_polygon_takes_shortest_edges_first():
+  # 4 points on a line: polygon = path 0-1-2-3 closed by 0-3
+  x = np.array([0.0, 1.0, 2.0, 3.0])
+  dist = np.abs(x[:, None] - x[None])
+  assert sorted(polygon_sides(dist)) == [(0, 1), (0, 3), (1, 2), (2, 3)]
+
+
+def _model(head="pick", edge=True, loops=True):
+  return GATScheduler(head=head, hidden=4, heads=2, dropout=0.0, use_edge_features=edge,
+                      add_self_loops=loops, residual=True)
+
+
+def _apply(model, graphs, budget, seed=0):
+  b = pad_batch(graphs, budget)
+  params = model.init(jax.random.key(seed), b)["params"]
+  return model.apply({"params": params}, b), b
+
+
+@settings(max_examples=10)
+@given(scenes(), st.sampled_from(TOPOLOGIES), st.booleans())
+def test_permutation_equivariance(sc_seed, topo, loops):
+  """Permuting a scene's berries permutes the node outputs (no node-index dependence)."""
+  sc, seed = sc_seed
+  perm = np.random.default_rng(seed).permutation(sc.n)
+  cfg = GraphConfig(features=ALL_FEATURES, topology=topo, k=2)
+  g1 = scene_to_graph(sc, cfg)
+  g2 = scene_to_graph(sc.permute(perm), cfg)
+  budget = Budget(16, 128, 3)
+  model = _model(loops=loops)
+  b1 = pad_batch([g1], budget)
+  params = model.init(jax.random.key(0), b1)["params"]
+  o1 = np.asarray(model.apply({"params": params}, b1))[:sc.n]
+  o2 = np.asarray(model.apply({"params": params}, pad_batch([g2], budget)))[:sc.n]
+  if topo in ("full", "knn") or sc.n <= 3:   # topologies defined without distance ties
+    np.testing.assert_allclose(o2, o1[perm], rtol=1e-5, atol=1e-5)
+  np.testing.assert_allclose(g2.nodes["x"], g1.nodes["x"][perm], rtol=1e-6, atol=1e-6)
+
+
+@settings(max_examples=10)
+@given(st.integers(0, 2**31 - 1), st.sampled_from(["first", "order_class", "pick"]))
+def test_padding_invariance(seed, head):
+  """A graph's outputs do not depend on the other graphs in the batch nor on the budget."""
+  rng = np.random.default_rng(seed)
+  sc = [random_scene(rng, name=f"s{i}") for i in range(3)]
+  graphs = scenes_to_graphs(sc, GraphConfig(features=ALL_FEATURES))
+  model = _model(head)
+  alone, b0 = _apply(model, graphs[:1], Budget(16, 64, 2))
+  params = model.init(jax.random.key(0), b0)["params"]
+  alone = np.asarray(model.apply({"params": params}, b0))
+  big = pad_batch([graphs[0], graphs[1], graphs[2]], Budget(64, 256, 6))
+  together = np.asarray(model.apply({"params": params}, big))
+  n0 = sc[0].n
+  np.testing.assert_allclose(together[:n0], alone[:n0], rtol=1e-5, atol=1e-6)
+  assert np.all(np.isfinite(together))
+
+
+def test_budgets_and_batches():
+  rng = np.random.default_rng(3)
+  graphs = scenes_to_graphs([random_scene(rng, name=f"s{i}") for i in range(40)])
+  worst = budget_for(graphs, 8)
+  bs = list(batches(graphs, worst))
+  assert len(bs) == 5 and all(len(b.n_node) == 9 for b in bs)
+  assert all(int(np.sum(b.n_node)) == worst.n_node for b in bs)
+  lean = budget_for(graphs, 8, slack=1.0)
+  assert lean.n_node <= worst.n_node
+  bs = list(batches(graphs, lean, order=rng.permutation(40)))
+  real = sum(int(np.asarray(jraph.get_graph_padding_mask(b)).sum()) for b in bs)
+  assert real == 40
+  with pytest.raises(ValueError, match="do not fit"):
+    pad_batch(graphs[:8], Budget(4, 4, 3))
+  with pytest.raises(ValueError, match="larger than"):
+    list(batches(graphs, Budget(2, 1, 2)))
