@@ -61,13 +61,13 @@ class SyntheticConfig:
   width: int = 1280
   height: int = 720
   ripe_counts: tuple = tuple(sorted(_REAL_RIPE_COUNTS.items()))
-  unripe_mean: float = 6.3
+  unripe_mean: float = 6.6
   clusters_mean: float = 1.2
-  leaves_mean: float = 8.0
+  leaves_mean: float = 8.5
   leaf_front: float = 0.5
   berry_width: float = 112.0
   leaf_occlusion: float = 0.09
-  berry_occlusion: float = 0.55
+  berry_occlusion: float = 0.45
   detector_ripe_rate: float = 0.08
   annotator_isolation: float = 1.5
   annotator_free: float = 2.5
@@ -135,6 +135,13 @@ def _layout(rng: np.random.Generator, cfg: SyntheticConfig) -> Layout:
   x2 = np.clip(np.round(boxes[:, 0] + boxes[:, 2]), x1 + 4, W)
   y2 = np.clip(np.round(boxes[:, 1] + boxes[:, 3]), y1 + 4, H)
   boxes = np.stack([x1, y1, x2 - x1, y2 - y1], 1)
+  # An unripe berry that the loaders' same-berry rule would merge with a ripe one is removed,
+  # so that a written and re-loaded scene is the generated one.
+  from jaxpick.data.coco import same_berry
+  keep = ripe.copy()
+  keep[~ripe] = ~same_berry(boxes[~ripe], boxes[ripe])
+  boxes, ripe, depth, anchors = boxes[keep], ripe[keep], depth[keep], anchors[keep]
+  n = len(boxes)
   red = np.stack([rng.integers(170, 235, n), rng.integers(10, 45, n), rng.integers(20, 55, n)], 1)
   white = rng.random(n) < 0.35
   green = np.where(white[:, None],

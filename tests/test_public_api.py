@@ -1,0 +1,47 @@
+"""The documented import surface of jaxpick.data and jaxpick.schedule (issue 2, section 5)."""
+
+import inspect
+
+import numpy as np
+
+import jaxpick
+
+
+def test_data_surface():
+  d = jaxpick.data
+  for name in ("Scene", "DatasetError", "DatasetWarning", "load_coco", "load_via", "save_coco",
+               "load_unripe", "same_berry", "scene_permutation", "pad_scenes", "unpad_ranks",
+               "PaddedScenes", "load_real", "real_data_paths", "draw_scene", "synthetic",
+               "OCCLUSION_NAMES", "OCCLUDED", "OCCLUDING", "OCCLUDED_OCCLUDING", "NEITHER",
+               "UNKNOWN_OCCLUSION"):
+    assert hasattr(d, name), name
+    assert name in d.__all__, name
+  assert issubclass(d.DatasetError, ValueError)
+  assert (d.OCCLUDED, d.OCCLUDING, d.OCCLUDED_OCCLUDING, d.NEITHER, d.UNKNOWN_OCCLUSION) == (
+      0, 1, 2, 3, -1)
+  fields = {f for f in d.Scene.__dataclass_fields__}
+  assert {"file_name", "width", "height", "boxes", "ripe", "occlusion", "order",
+          "image_path"} <= fields
+  sig = inspect.signature(d.load_coco)
+  assert list(sig.parameters)[:2] == ["instances_path", "unripe_path"]
+  assert sig.parameters["unripe_path"].default is None
+  for name in ("generate_scene", "generate_scenes", "write_dataset", "load_scene_image",
+               "render_scene", "SyntheticConfig"):
+    assert hasattr(d.synthetic, name), name
+
+
+def test_schedule_surface():
+  s = jaxpick.schedule
+  for name in ("box_distance", "min_max_order", "easiness_order", "easiness_scores",
+               "order_metrics", "OrderMetrics", "order_to_ranks", "ranks_to_order",
+               "min_max_ranks", "easiness_ranks", "random_ranks", "overlap_fraction",
+               "pairwise_box_distance", "min_distances"):
+    assert hasattr(s, name), name
+    assert name in s.__all__, name
+  from jaxpick.schedule import report
+  assert callable(report.heuristic_report) and callable(report.format_report)
+  scene = jaxpick.data.Scene("x.png", 1280, 720, [[0, 0, 10, 10], [500, 0, 10, 10]],
+                             [True, True], [3, 3], [1, 2])
+  order = s.min_max_order(scene)
+  assert order.dtype.kind == "i" and sorted(order.tolist()) == [0, 1]
+  assert isinstance(s.easiness_scores(scene), np.ndarray)
