@@ -24,6 +24,7 @@ def main():
   ap.add_argument("--berries", type=int, default=20)
   ap.add_argument("--t-min", type=int, default=150)
   ap.add_argument("--t-max", type=int, default=300)
+  ap.add_argument("--figure", help="also draw cluster 0 and its demonstrations to this .png")
   args = ap.parse_args()
   t0 = time.perf_counter()
   demos = sim.make_demos(key=jax.random.key(args.seed), n_per_target=args.per_target,
@@ -34,6 +35,10 @@ def main():
         f"lengths {demos['length'].min()}-{demos['length'].max()}, "
         f"IK residual max {res.max() * 1e3:.2g} mm (median {np.median(res) * 1e3:.2g} mm), "
         f"{time.perf_counter() - t0:.1f} s")
+  if args.figure:
+    from jaxpick.sim._plot import plot_cluster
+    plot_cluster(demos, 0, args.figure)
+    print(f"wrote {args.figure}")
 
 
 if __name__ == "__main__":
