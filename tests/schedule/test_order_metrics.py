@@ -7,6 +7,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from jaxpick.schedule import order_metrics, order_to_ranks
+from jaxpick.schedule.metrics import kendall_tau
 
 
 def test_hand_computed_example():
@@ -70,3 +71,12 @@ def test_padded_2d_input_works():
   human = np.array([[2, 1, 0, 0], [2, 1, 3, 0]])
   m = order_metrics(pred, human)
   assert m.first_pick_accuracy == 0.5 and m.n_berries == 5
+
+
+@given(st.integers(2, 30), st.integers(0, 2**31 - 1))
+def test_closed_form_kendall_tau_equals_scipy(m, seed):
+  rng = np.random.default_rng(seed)
+  a, b = rng.permutation(m) + 1, rng.permutation(m) + 1
+  assert kendall_tau(a, b) == pytest.approx(scipy.stats.kendalltau(a, b).statistic, abs=1e-12)
+  tied = np.minimum(a, 3)  # ties: falls back to scipy's tau-b
+  assert kendall_tau(tied, b) == pytest.approx(scipy.stats.kendalltau(tied, b).statistic)
