@@ -69,6 +69,7 @@ class TrainConfig:
   patience: int = 15
   select_metric: str = "first_pick_accuracy"
   seed: int = 0
+  data_parallel: bool = False
   # decoding / evaluation
   decode: str = "all"
   n_shuffles: int = 5

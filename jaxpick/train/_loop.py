@@ -128,7 +128,9 @@ def train_and_evaluate(config: TrainConfig, workdir: str | os.PathLike, *,
     val_scenes = load_scenes(config.val_instances, config.val_unripe, "val")
   data = Data(config, list(train_scenes), list(val_scenes))
   model, lcfg = config.model(), config.loss_config()
-  steps_per_epoch = sum(1 for _ in _batch_sizes(data.fit, data.budget, config, 0))
+  n_shards = len(jax.devices()) if config.data_parallel else 1
+  n_batches = sum(1 for _ in _batch_sizes(data.fit, data.budget, config, 0))
+  steps_per_epoch = -(-n_batches // n_shards)
   tx = create_optimizer(optimizer=config.optimizer, learning_rate=config.learning_rate,
                         weight_decay=config.weight_decay, schedule=config.schedule,
                         warmup_steps=config.warmup_steps,
@@ -141,6 +143,12 @@ def train_and_evaluate(config: TrainConfig, workdir: str | os.PathLike, *,
   meta = _meta_default()
   if ckpt.latest_step() is not None:
     state, meta = ckpt.restore("latest", state)
+  mesh = None
+  if config.data_parallel:
+    from jaxpick.train._parallel import (data_parallel_train_step, make_mesh, replicate, shard,
+                                         stacked_batches)
+    mesh = make_mesh()
+    state = replicate(state, mesh)
   log_path = workdir / "metrics.jsonl"
   if meta["epoch"] == 0 and log_path.exists():
     log_path.unlink()
@@ -153,15 +161,21 @@ def train_and_evaluate(config: TrainConfig, workdir: str | os.PathLike, *,
   while epoch < config.epochs and not meta["stopped"]:
     order = epoch_order(len(data.fit), config.seed, epoch)
     losses = []
-    for b in batches(data.fit, data.budget, order=order):
-      state, loss = train_step(state, to_device(b), drop_key, model=model, loss_config=lcfg,
-                               tx=tx)
-      losses.append(loss)
+    if mesh is None:
+      for b in batches(data.fit, data.budget, order=order):
+        state, loss = train_step(state, to_device(b), drop_key, model=model, loss_config=lcfg,
+                                 tx=tx)
+        losses.append(loss)
+    else:
+      for sb in stacked_batches(data.fit, data.budget, mesh.size, order=order):
+        state, loss = data_parallel_train_step(state, shard(sb, mesh), drop_key, model=model,
+                                               loss_config=lcfg, tx=tx)
+        losses.append(loss)
     epoch += 1
     meta["epoch"] = epoch
     train_loss = float(np.mean(jax.device_get(losses)))
     if epoch % config.eval_every == 0 or epoch == config.epochs:
-      hm = evaluate(state.params, data.hold, data.hold_scenes, data.eval_budget, config)
+      hm = evaluate(jax.device_get(state.params), data.hold, data.hold_scenes, data.eval_budget, config)
       rec = {"epoch": epoch, "step": int(state.step), "train_loss": train_loss,
              "holdout_loss": hm["loss"]}
       rec.update({f"holdout_{k}": hm[k] for k in
@@ -186,7 +200,7 @@ def train_and_evaluate(config: TrainConfig, workdir: str | os.PathLike, *,
       return {"interrupted_at_epoch": epoch, "params": state.params}
   bar.close()
   ckpt.wait()
-  best_state, best_meta = ckpt.restore("best", state)
+  best_state, best_meta = ckpt.restore("best", jax.device_get(state))
   ckpt.close()
   train_seconds = time.time() - t0
 
