@@ -69,11 +69,11 @@ class SyntheticConfig:
   leaf_occlusion: float = 0.09
   berry_occlusion: float = 0.45
   detector_ripe_rate: float = 0.08
-  annotator_isolation: float = 1.5
-  annotator_free: float = 2.5
+  annotator_isolation: float = 0.4
+  annotator_free: float = 2.8
   annotator_near: float = 0.3
-  annotator_right: float = 2.0
-  annotator_temperature: tuple = (0.25, 0.6)
+  annotator_right: float = 3.5
+  annotator_temperature: tuple = (0.8, 2.0)
 
 
 DEFAULT_CONFIG = SyntheticConfig()
