@@ -443,3 +443,36 @@ def write_dataset(out_dir, n_scenes: int, *, seed: int = 0, val_fraction: float 
           "unripe": os.fspath(out / "unripe.json"),
           "images": os.fspath(img_dir) if images else None,
           "n_train": n_train, "n_val": n_val}
+
+
+def label_statistics(scenes) -> dict:
+  """Label statistics of a list of scenes (to compare synthetic and real data).
+
+  Returns:
+    ``{"scenes", "ripe_per_image", "unripe_per_image", "images_with_2_ripe",
+    "occlusion": {name: fraction}, "order_label_counts": {label: count per 750 images},
+    "first_pick": {"unoccluded", "rightmost", "largest", "lowest"}}``.
+  """
+  from jaxpick.data.scene import OCCLUSION_NAMES
+
+  scenes = list(scenes)
+  occ = np.concatenate([s.occlusion[s.ripe] for s in scenes])
+  labels = np.concatenate([s.order[s.ripe] for s in scenes])
+  firsts = [(s.boxes[s.order == 1][0], s.boxes[s.ripe], int(s.occlusion[s.order == 1][0]))
+            for s in scenes if s.has_order]
+  k, c = np.unique(labels[labels > 0], return_counts=True)
+  scale = 750 / len(scenes)
+  return {
+      "scenes": len(scenes),
+      "ripe_per_image": float(np.mean([s.n_ripe for s in scenes])),
+      "unripe_per_image": float(np.mean([s.n - s.n_ripe for s in scenes])),
+      "images_with_2_ripe": float(np.mean([s.n_ripe == 2 for s in scenes])),
+      "occlusion": {n: float(np.mean(occ == i)) for i, n in enumerate(OCCLUSION_NAMES)},
+      "order_label_counts": {int(a): round(float(b) * scale, 1) for a, b in zip(k, c)},
+      "first_pick": {
+          "unoccluded": float(np.mean([o == NEITHER for _, _, o in firsts])),
+          "rightmost": float(np.mean([b[0] == a[:, 0].max() for b, a, _ in firsts])),
+          "largest": float(np.mean([b[2] * b[3] == (a[:, 2] * a[:, 3]).max() for b, a, _ in firsts])),
+          "lowest": float(np.mean([b[1] + b[3] == (a[:, 1] + a[:, 3]).max() for b, a, _ in firsts])),
+      },
+  }

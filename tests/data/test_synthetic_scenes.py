@@ -63,6 +63,11 @@ def test_label_statistics_are_close_to_the_real_train_split():
   first_listed = np.mean([s.order[np.flatnonzero(s.ripe)[0]] == 1 for s in scenes])
   assert first_listed < 0.45
   # min-max agrees with the simulated annotator above chance (as with real annotators).
+  stats = synthetic.label_statistics(scenes)
+  assert stats["ripe_per_image"] == pytest.approx(ripe.mean())
+  assert stats["occlusion"]["neither"] == pytest.approx(frac[3])
+  assert stats["first_pick"]["unoccluded"] == pytest.approx(first_free)
+  assert stats["order_label_counts"][1] == pytest.approx(750)
   hit = np.mean([s.order[min_max_order(s)[0]] == 1 for s in scenes[:200]])
   chance = np.mean([1 / s.n_ripe for s in scenes[:200]])
   assert hit > chance + 0.05
