@@ -91,11 +91,15 @@ def _metrics_one(q, qd, q_ref, target, *, geom, thr: Thresholds, dynamics: bool,
   lo, hi = (jnp.asarray(x, dt_) for x in _model.joint_limits())
   qq = jnp.concatenate([q, q_ref], 0)  # simulated and commanded angles
   jl = jnp.max(jnp.maximum(jnp.maximum(lo[None] - qq, qq - hi[None]), 0.0))
-  cl = jax.vmap(lambda x: _collision.clearances(x, geom))(q)
   inf = jnp.asarray(jnp.inf, dt_)
-  c_plant = jnp.min(cl["plant"]) if cl["plant"].shape[-1] else inf
-  c_floor = jnp.min(cl["floor"])
-  c_self = jnp.min(cl["self"])
+
+  def step_min(x):
+    c = _collision.clearances(x, geom)
+    return jnp.stack([jnp.min(c["plant"]) if c["plant"].shape[-1] else inf,
+                      jnp.min(c["floor"]), jnp.min(c["self"])])
+
+  # lax.map (a scan over time): memory O(N x pairs) instead of O(N x T x pairs) on device.
+  c_plant, c_floor, c_self = jnp.min(jax.lax.map(step_min, q), axis=0)
   collision = jnp.minimum(jnp.minimum(c_plant, c_floor), c_self) < thr.clearance
   vel = jnp.max(jnp.abs(qd), axis=0)
   acc = jnp.max(jnp.abs(jnp.diff(qd, axis=0)), axis=0) / dt
