@@ -319,7 +319,8 @@ def node_features(scene: Scene, config: GraphConfig, *, geometry: dict | None = 
 
 def scene_to_graph(scene: Scene, config: GraphConfig = GraphConfig(), *,
                    patch: np.ndarray | None = None,
-                   geometry: dict | None = None) -> jraph.GraphsTuple:
+                   geometry: dict | None = None,
+                   crops: np.ndarray | None = None) -> jraph.GraphsTuple:
   """One scene as a single-graph ``jraph.GraphsTuple`` (NumPy arrays, host side).
 
   Args:
@@ -328,6 +329,7 @@ def scene_to_graph(scene: Scene, config: GraphConfig = GraphConfig(), *,
     config: features and topology.
     patch: (n, P) patch embeddings for the ``"patch"`` feature.
     geometry: this scene's entry of :func:`scene_geometry` (computed when None).
+    crops: optional (n, S, S, 3) box crops, stored as ``nodes["crops"]`` for a CNN encoder.
 
   Returns:
     A ``GraphsTuple`` with ``n_node = [n]``, ``nodes`` a dict (``x``, ``pickable``, ``order``,
@@ -358,6 +360,12 @@ def scene_to_graph(scene: Scene, config: GraphConfig = GraphConfig(), *,
       "order": np.where(scene.ripe, scene.order, 0).astype(np.int32),
       "easiness": geo["easiness"].astype(np.float32),
   }
+  if crops is not None:
+    crops = np.asarray(crops, np.float32)
+    if crops.ndim != 4 or crops.shape[0] != n:
+      raise ValueError(f"scene {scene.file_name!r}: crops must be (n={n}, S, S, C), "
+                       f"got {crops.shape}")
+    nodes["crops"] = crops
   return jraph.GraphsTuple(
       nodes=nodes, edges=edges, senders=senders, receivers=receivers, globals=None,
       n_node=np.asarray([n], np.int32), n_edge=np.asarray([len(senders)], np.int32))
@@ -370,7 +378,7 @@ def shuffle_scene(scene: Scene, rng: np.random.Generator) -> Scene:
 
 def scenes_to_graphs(scenes: Sequence[Scene], config: GraphConfig = GraphConfig(), *,
                      seed: int | None = 0, patches: Sequence[np.ndarray] | None = None,
-                     return_scenes: bool = False):
+                     crops: Sequence[np.ndarray] | None = None, return_scenes: bool = False):
   """Graphs of many scenes, each shuffled with ``np.random.default_rng(seed)`` first.
 
   Geometry and heuristics of all scenes are computed in one batched call
@@ -382,15 +390,17 @@ def scenes_to_graphs(scenes: Sequence[Scene], config: GraphConfig = GraphConfig(
     seed: shuffling seed; ``None`` keeps the given node order (only for scenes that were
       shuffled already, as ``jaxpick.data.load_coco`` does).
     patches: per scene (n, P) patch embeddings, in the scenes' given node order.
+    crops: per scene (n, S, S, 3) box crops (``nodes["crops"]``), in the given node order.
     return_scenes: also return the (shuffled) scenes, whose node order the graphs follow.
   """
   rng = None if seed is None else np.random.default_rng(seed)
-  shuffled, shuffled_patches = [], []
+  shuffled, shuffled_patches, shuffled_crops = [], [], []
   for k, sc in enumerate(scenes):
     perm = np.arange(sc.n) if rng is None else rng.permutation(sc.n)
     shuffled.append(sc.permute(perm))
     shuffled_patches.append(None if patches is None else np.asarray(patches[k])[perm])
+    shuffled_crops.append(None if crops is None else np.asarray(crops[k])[perm])
   geos = scene_geometry(shuffled)
-  graphs = [scene_to_graph(sc, config, patch=p, geometry=g)
-            for sc, p, g in zip(shuffled, shuffled_patches, geos)]
+  graphs = [scene_to_graph(sc, config, patch=p, geometry=g, crops=c)
+            for sc, p, g, c in zip(shuffled, shuffled_patches, geos, shuffled_crops)]
   return (graphs, shuffled) if return_scenes else graphs

@@ -2,7 +2,7 @@
 
 from jaxpick.models._dense import (DenseGATConv, DenseGATScheduler, DenseGraphs,
                                     dense_from_graphs)
-from jaxpick.models._gat import (HEADS, GATConv, GATScheduler, leaky_head, make_apply_fn,
+from jaxpick.models._gat import (HEADS, GATConv, GATScheduler, PatchCNN, leaky_head, make_apply_fn,
                                  masked_segment_softmax)
 from jaxpick.models.import_pyg import (gatconv_params, load_pyg_checkpoint,
                                         scheduler_params_from_pyg)
@@ -11,7 +11,7 @@ from jaxpick.models._losses import (LossConfig, decode_orders, graph_log_softmax
 
 __all__ = [
     "DenseGATConv", "DenseGATScheduler", "DenseGraphs", "dense_from_graphs",
-    "GATConv", "GATScheduler", "HEADS", "gatconv_params", "load_pyg_checkpoint",
+    "GATConv", "GATScheduler", "HEADS", "PatchCNN", "gatconv_params", "load_pyg_checkpoint",
     "scheduler_params_from_pyg", "LossConfig", "decode_orders", "graph_log_softmax",
     "leaky_head", "loss_fn", "make_apply_fn", "masked_segment_softmax", "node_scores",
     "pick_target", "plackett_luce_nll",

@@ -185,6 +185,18 @@ def leaky_head(x: Array, alpha: float, beta: float) -> Array:
   return beta * jnp.maximum(x, 0) + alpha * jnp.minimum(x, 0)
 
 
+class PatchCNN(nn.Module):
+  """A small CNN encoder of box crops (N, S, S, 3) -> (N, features), trained with the GAT."""
+  features: int = 8
+
+  @nn.compact
+  def __call__(self, crops: Array) -> Array:
+    x = nn.relu(nn.Conv(8, (3, 3), strides=(2, 2), name="conv_a")(crops))
+    x = nn.relu(nn.Conv(16, (3, 3), strides=(2, 2), name="conv_b")(x))
+    x = jnp.mean(x, axis=(1, 2))
+    return nn.Dense(self.features, name="proj")(x)
+
+
 HEADS = ("first", "order_class", "easiness", "pick", "listwise")
 
 
@@ -207,6 +219,8 @@ class GATScheduler(nn.Module):
     v2: use GATv2 layers.
     head_alpha, head_beta: slopes of :func:`leaky_head`.
     residual: add a Dense skip of the input features to the final score (off in the source).
+    cnn_features: if > 0, encode ``nodes["crops"]`` (N, S, S, 3) with :class:`PatchCNN`
+      into this many features, concatenated to ``nodes["x"]`` (trained jointly).
   """
   head: str = "first"
   hidden: int = 8
@@ -221,6 +235,7 @@ class GATScheduler(nn.Module):
   head_alpha: float = 0.01
   head_beta: float = 1.0
   residual: bool = False
+  cnn_features: int = 0
 
   def out_dim(self) -> int:
     return self.num_classes if self.head == "order_class" else 1
@@ -238,6 +253,11 @@ class GATScheduler(nn.Module):
     if self.num_layers < 2:
       raise ValueError(f"GATScheduler: num_layers must be >= 2, got {self.num_layers}")
     x0 = graph.nodes["x"]
+    if self.cnn_features:
+      if "crops" not in graph.nodes:
+        raise ValueError("GATScheduler(cnn_features>0) needs graph.nodes['crops'] "
+                         "(scenes_to_graphs(..., crops=...))")
+      x0 = jnp.concatenate([x0, PatchCNN(self.cnn_features, name="cnn")(graph.nodes["crops"])], -1)
     emask = jraph.get_edge_padding_mask(graph)
     edges = graph.edges if self.use_edge_features else None
     kw = dict(heads=self.heads, attention_dropout=self.attention_dropout,
