@@ -70,9 +70,15 @@ def _mjx_one(mx, mjx, traj, substeps, ff):
 
 
 def _mjx_one_impl(mx, mjx, traj, substeps, ff):
-  ff = jnp.asarray(ff, traj.dtype)
+  in_dtype = traj.dtype
   d = mjx.make_data(mx)
+  # With x64 on, make_data is float64 and some int fields change width inside mjx.step; give
+  # the scan carry the dtypes that one step returns (NOTES.md).
+  traj = traj.astype(d.qpos.dtype)
+  ff = jnp.asarray(ff, traj.dtype)
   d = d.replace(qpos=traj[0], qvel=jnp.zeros_like(traj[0]), ctrl=traj[0])
+  out = jax.eval_shape(lambda x: mjx.step(mx, x), d)
+  d = jax.tree.map(lambda x, o: x.astype(o.dtype), d, out)
   w = jnp.arange(1, substeps + 1, dtype=traj.dtype) / substeps
 
   def control_step(d, ab):
@@ -87,8 +93,8 @@ def _mjx_one_impl(mx, mjx, traj, substeps, ff):
     return d, (d.qpos, d.qvel)
 
   _, (q, qd) = jax.lax.scan(control_step, d, (traj[:-1], traj[1:]))
-  q = jnp.concatenate([traj[:1], q], 0)
-  qd = jnp.concatenate([jnp.zeros_like(traj[:1]), qd], 0)
+  q = jnp.concatenate([traj[:1], q], 0).astype(in_dtype)
+  qd = jnp.concatenate([jnp.zeros_like(traj[:1]), qd], 0).astype(in_dtype)
   return q, qd
 
 
