@@ -18,7 +18,9 @@ File format (``np.savez``), M demonstrations, ``T_max`` the longest:
 key            shape, dtype         meaning
 =============  ===================  ====================================================
 ``q``          (M, T_max, 7) f32    joint angles (rad), padded with the last value
-``x``          (M, T_max, 7) f32    tcp position (m) and quaternion (w, x, y, z), padded
+``x``          (M, T_max, 7) f32    tcp position (m) and quaternion (w, x, y, z), padded;
+                                    sign: the hemisphere of the home-pose quaternion
+                                    (continuous, see ``task_space``)
 ``length``     (M,) int32           valid steps of each demonstration
 ``target_id``  (M,) int32           berry index within its cluster
 ``target_pos`` (M, 3) f32           berry centre, robot base frame (m)
@@ -191,6 +193,11 @@ def check_demos(d: dict, where: str = "<demos>") -> None:
   bad = np.flatnonzero(np.any(np.abs(qn - 1) > 1e-3, axis=1))
   if bad.size:
     raise DatasetError(f"{where}: demonstration {bad[0]} has a non-unit quaternion in 'x'")
+  jump = np.linalg.norm(np.diff(x[..., 3:], axis=1), axis=-1).max(1)
+  bad = np.flatnonzero(jump > 0.5)
+  if bad.size:
+    raise DatasetError(f"{where}: demonstration {bad[0]} has a quaternion sign flip or jump "
+                       f"({jump[bad[0]]:.2f}) in 'x'")
   idx = np.arange(t_max)[None, :, None] >= (length[:, None, None] - 1)
   last_q = q[np.arange(m), length - 1][:, None, :]
   bad = np.flatnonzero(np.any(idx & (q != last_q), axis=(1, 2)))

@@ -180,10 +180,34 @@ def mat_to_quat(r: jax.Array) -> jax.Array:
   return jnp.where(qv[..., :1] < 0, -qv, qv)
 
 
-def task_space(q: jax.Array) -> jax.Array:
-  """Task-space pose (..., 7): ``tcp`` position and orientation quaternion (w, x, y, z)."""
+@functools.lru_cache(maxsize=1)
+def home_quat() -> np.ndarray:
+  """The ``tcp`` orientation quaternion (w, x, y, z) at the home pose (float64)."""
+  import mujoco
+  m = _model.load_model()
+  d = mujoco.MjData(m)
+  d.qpos[:] = _model.HOME_Q
+  mujoco.mj_kinematics(m, d)
+  out = np.zeros(4)
+  mujoco.mju_mat2Quat(out, d.site(_model.EE_NAME).xmat)
+  return out
+
+
+def task_space(q: jax.Array, reference: jax.Array | None = None) -> jax.Array:
+  """Task-space pose (..., 7): ``tcp`` position and orientation quaternion (w, x, y, z).
+
+  q and -q are the same rotation; the sign is chosen so that each quaternion lies in the
+  hemisphere of ``reference`` (default: the tcp quaternion at the home pose, :func:`home_quat`,
+  whose w is only 0.03), i.e. ``dot(quat, reference) >= 0``. Reaching motions stay well within
+  90 degrees of the home orientation, so trajectories are continuous and all demonstrations
+  share one sign convention (a ``w >= 0`` rule would flip signs where w crosses 0).
+  """
   p, r = ee_pose(q)
-  return jnp.concatenate([p, mat_to_quat(r)], -1)
+  quat = mat_to_quat(r)
+  ref = jnp.asarray(home_quat() if reference is None else reference, quat.dtype)
+  ref = jnp.broadcast_to(ref, quat.shape)
+  sign = jnp.where(jnp.sum(quat * ref, -1, keepdims=True) < 0, -1.0, 1.0).astype(quat.dtype)
+  return jnp.concatenate([p, quat * sign], -1)
 
 
 def _rot_error(r, r_goal):

@@ -50,6 +50,9 @@ def test_generator_invariants(demos):
   v_end = np.abs(q[idx, n - 1] - q[idx, n - 2]).max()
   v_mid = np.abs(np.diff(q, axis=1)).max()
   assert v0 < 0.05 * v_mid and v_end < 0.05 * v_mid
+  # Quaternions are continuous (no sign flips) and in the home hemisphere.
+  assert np.linalg.norm(np.diff(demos["x"][..., 3:], axis=1), axis=-1).max() < 0.1
+  assert np.all(demos["x"][..., 3:] @ sim._kinematics.home_quat() > 0)
   # Task space is the FK of joint space.
   np.testing.assert_allclose(demos["x"], np.asarray(sim.task_space(jnp.asarray(q))), atol=1e-5)
   lo, hi = sim.joint_limits()
@@ -80,6 +83,8 @@ def test_round_trip(demos, tmp_path):
     (lambda d: d["q"].__setitem__((4, 1, 3), np.nan), "demonstration 4 has non-finite"),
     (lambda d: d["q"].__setitem__((5, 1, 3), 0.5), "demonstration 5 leaves the Panda's joint"),
     (lambda d: d["x"].__setitem__((6, 1, 3), 2.0), "demonstration 6 has a non-unit quaternion"),
+    (lambda d: d["x"].__setitem__((7, slice(5, None), slice(3, None)), -d["x"][7, 5:, 3:]),
+     "demonstration 7 has a quaternion sign flip"),
     (lambda d: d.update(target_pos=d["target_pos"][:3]), "'target_pos' must have shape"),
 ])
 def test_loader_rejects(demos, tmp_path, edit, match):

@@ -40,7 +40,8 @@ def test_fk_matches_mujoco(cmodel, maybe_jit):
   x = maybe_jit(sim.task_space)(jnp.asarray(qs.reshape(8, 8, 7), jnp.float32))
   assert x.shape == (8, 8, 7)
   np.testing.assert_allclose(x.reshape(64, 7)[:, :3], ref_p, atol=1e-5)
-  np.testing.assert_allclose(x.reshape(64, 7)[:, 3:], ref_q, atol=1e-5)
+  hemi = np.sign(ref_q @ K.home_quat())[:, None]  # task_space picks the home hemisphere
+  np.testing.assert_allclose(x.reshape(64, 7)[:, 3:], ref_q * hemi, atol=1e-5)
 
 
 def test_home_pose_in_front():
