@@ -35,11 +35,15 @@ def _rank_fn(method: str):
 
 @functools.lru_cache(maxsize=None)
 def _batched(method: str, keyed: bool):
+  """``jit(vmap(ranks))`` over scenes; cached so that repeated reports compile once per shape."""
   fn = _rank_fn(method)
   if not keyed:
     return jax.jit(jax.vmap(lambda b, r, o, m, d: fn(b, r, o, m, d, None)))
-  per_scene = jax.vmap(fn)  # over scenes (keys (S,))
-  return jax.jit(jax.vmap(per_scene, in_axes=(None, None, None, None, None, 0)))  # over shuffles
+  return jax.jit(jax.vmap(fn))
+
+
+_SCENE_MULTIPLE = 64  # batches are padded to multiples of 64 scenes and 16 berries, so that
+_BERRY_MULTIPLE = 16  # reports on different scene sets share compiled code
 
 
 def heuristic_ranks(scenes, method: str, *, n_shuffles: int = 0, seed: int = 0):
@@ -49,7 +53,8 @@ def heuristic_ranks(scenes, method: str, *, n_shuffles: int = 0, seed: int = 0):
     scenes: list of :class:`jaxpick.data.Scene`.
     method: ``"min_max"``, ``"easiness"`` or ``"random"``.
     n_shuffles: 0 for the geometric tie-break (not allowed for ``"random"``), else the
-      number of random tie-breaks.
+      number of random tie-breaks. Shuffle ``i`` gives scene ``s`` the key
+      ``split(fold_in(key(seed), i), len(scenes))[s]``.
     seed: root seed of the tie-break keys.
 
   Returns:
@@ -58,17 +63,25 @@ def heuristic_ranks(scenes, method: str, *, n_shuffles: int = 0, seed: int = 0):
   """
   if method not in METHODS:
     raise ValueError(f"method must be one of {METHODS}, got {method!r}")
-  p = pad_scenes(scenes)
-  args = (p.boxes, p.ripe, p.occlusion, p.mask, p.diag)
+  scenes = list(scenes)
+  n = len(scenes)
+  p = pad_scenes(scenes, multiple=_BERRY_MULTIPLE)
+  s_pad = max(_SCENE_MULTIPLE, -(-n // _SCENE_MULTIPLE) * _SCENE_MULTIPLE)
+  args = tuple(np.concatenate([a, np.zeros((s_pad - n,) + a.shape[1:], a.dtype)])
+               for a in (p.boxes, p.ripe, p.occlusion, p.mask, p.diag))
   if n_shuffles == 0:
     if method == "random":
       raise ValueError("the random order needs n_shuffles >= 1")
-    return unpad_ranks(_batched(method, False)(*args), scenes)
+    return unpad_ranks(np.asarray(_batched(method, False)(*args))[:n], scenes)
   root = jax.random.key(seed)
-  keys = jax.vmap(lambda i: jax.random.split(jax.random.fold_in(root, i), len(scenes)))(
-      np.arange(n_shuffles))
-  ranks = np.asarray(_batched(method, True)(*args, keys))
-  return [unpad_ranks(r, scenes) for r in ranks]
+  fn = _batched(method, True)
+  filler = jax.random.split(jax.random.key(0), s_pad - n)  # keys of the padding scenes
+  out = []
+  for i in range(n_shuffles):
+    keys = jax.random.split(jax.random.fold_in(root, i), n)
+    ranks = np.asarray(fn(*args, jax.numpy.concatenate([keys, filler])))[:n]
+    out.append(unpad_ranks(ranks, scenes))
+  return out
 
 
 def _summary(ms) -> dict:
