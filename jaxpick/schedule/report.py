@@ -154,6 +154,30 @@ def heuristic_report(scenes, out_dir, *, n_shuffles: int = 100, seed: int = 0,
   return report
 
 
+def default_report(out_dir="runs/heuristics", *, n_shuffles: int = 100, seed: int = 0,
+                   synthetic_scenes: int = 120, log=print) -> dict:
+  """The main job's report: the bundled real val split, or synthetic scenes when it is absent.
+
+  Loads ``instances_val.json`` + ``unripe.json`` with :func:`jaxpick.data.load_real`, runs
+  :func:`heuristic_report` into ``out_dir`` and logs :func:`format_report`. When the real
+  data cannot be found, says so (through ``log``) and uses ``synthetic_scenes`` synthetic
+  scenes (seed ``seed``) instead; the returned dict's ``"split"`` is then ``"synthetic"``.
+  """
+  from jaxpick._paths import DataNotFoundError
+  from jaxpick import data
+
+  try:
+    inst, unripe = data.real_data_paths("val")
+    scenes, name = data.load_coco(inst, unripe), "val"
+  except DataNotFoundError as e:
+    log(f"NOTE: the real data set is absent ({e}).\nFalling back to {synthetic_scenes} "
+        "SYNTHETIC scenes: the figures below are not the real validation figures.")
+    scenes, name = data.synthetic.generate_scenes(synthetic_scenes, seed=seed), "synthetic"
+  rep = heuristic_report(scenes, out_dir, n_shuffles=n_shuffles, seed=seed, split_name=name)
+  log(format_report(rep))
+  return rep
+
+
 def plot_correspondence(c: np.ndarray, path, *, title: str = "", max_labels: int = 10) -> None:
   """Heatmap of a correspondence matrix (rows: human label, columns: predicted label).
 

@@ -75,6 +75,7 @@ def test_orders_match_float64_reference(s):
   assert sorted(got_mm.tolist()) == sorted(np.flatnonzero(s.ripe).tolist())
   assert sorted(got_es.tolist()) == sorted(np.flatnonzero(s.ripe).tolist())
   np.testing.assert_allclose(easiness_scores(s), ea, rtol=1e-4, atol=1e-6)
+  assert np.all((easiness_scores(s) >= 0) & (easiness_scores(s) <= 1))
   if gaps_ok(md, 0.05):
     assert got_mm.tolist() == mm
   if gaps_ok(ea, 1e-4):

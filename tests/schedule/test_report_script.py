@@ -38,3 +38,14 @@ def test_reads_a_given_coco_file(tmp_path, capsys):
                       str(tmp_path / "rep"), "--shuffles", "2"])
   assert rep["n_scenes"] == 8 and rep["split"] == out["train"]
   assert "random order" in capsys.readouterr().out
+
+
+def test_default_report_falls_back_too(tmp_path, monkeypatch):
+  import jaxpick.data
+  from jaxpick.schedule.report import default_report
+
+  monkeypatch.setattr(jaxpick.data, "real_data_paths",
+                      lambda split, **kw: (_ for _ in ()).throw(DataNotFoundError("absent")))
+  lines = []
+  rep = default_report(tmp_path, n_shuffles=2, synthetic_scenes=12, log=lines.append)
+  assert rep["split"] == "synthetic" and "SYNTHETIC" in lines[0] and "min-max" in lines[1]
