@@ -16,7 +16,7 @@ from jaxpick.schedule.report import heuristic_ranks
 from jaxpick.schedule import (
     easiness_order, easiness_ranks, easiness_scores, min_max_order, min_max_ranks,
     order_metrics, order_to_ranks, random_ranks, ranks_to_order)
-from tests.schedule.test_box_distance import ref_distance, ref_overlap
+from tests.schedule.reference import ref_distance, ref_overlap
 
 GROUP = {3: 0, 1: 1, 2: 2, 0: 3}
 
