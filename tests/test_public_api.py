@@ -35,7 +35,7 @@ def test_schedule_surface():
   for name in ("box_distance", "min_max_order", "easiness_order", "easiness_scores",
                "order_metrics", "OrderMetrics", "order_to_ranks", "ranks_to_order",
                "min_max_ranks", "easiness_ranks", "random_ranks", "overlap_fraction",
-               "pairwise_box_distance", "min_distances"):
+               "pairwise_box_distance", "min_distances", "order_metrics_padded", "kendall_tau"):
     assert hasattr(s, name), name
     assert name in s.__all__, name
   from jaxpick.schedule import report

@@ -8,7 +8,7 @@ Public API::
   min_max_ranks(boxes, ripe, occlusion, mask, *, key=None)        # padded, jit / vmap
   easiness_ranks(boxes, ripe, occlusion, mask, *, diag, key=None) # padded, jit / vmap
   easiness_scores_padded(...), occlusion_scores(...), min_distances(boxes, mask)
-  order_metrics(pred_ranks, human_ranks) -> OrderMetrics
+  order_metrics(pred_ranks, human_ranks) -> OrderMetrics; order_metrics_padded(pred, human) (jnp)
   order_to_ranks(order, n), ranks_to_order(ranks)
   report.heuristic_report(scenes, out_dir, *, n_shuffles, seed)  (import jaxpick.schedule.report)
 """
@@ -20,13 +20,13 @@ from jaxpick.schedule.heuristics import (
     BERRY_SCORE, DEFAULT_DIAG, LEAF_SCORE, easiness_order, easiness_ranks, easiness_scores,
     easiness_scores_padded, min_distances, min_max_order, min_max_ranks, occlusion_scores,
     order_to_ranks, random_ranks, ranks_to_order, box_uniforms)
-from jaxpick.schedule.metrics import OrderMetrics, order_metrics
+from jaxpick.schedule.metrics import OrderMetrics, kendall_tau, order_metrics, order_metrics_padded
 
 __all__ = [
     "box_centres", "box_distance", "intersection_area", "overlap_fraction",
     "pairwise_box_distance", "pairwise_overlap_fraction",
     "min_distances", "occlusion_scores", "easiness_scores_padded", "easiness_scores",
     "min_max_ranks", "easiness_ranks", "random_ranks", "box_uniforms", "min_max_order", "easiness_order",
-    "order_to_ranks", "ranks_to_order", "order_metrics", "OrderMetrics",
+    "order_to_ranks", "ranks_to_order", "order_metrics", "OrderMetrics", "order_metrics_padded", "kendall_tau",
     "DEFAULT_DIAG", "LEAF_SCORE", "BERRY_SCORE",
 ]

@@ -146,3 +146,34 @@ def order_metrics(pred_ranks: Sequence[ArrayLike], human_ranks: Sequence[ArrayLi
       kendall_tau_per_scene=taus,
       n_scenes=len(pairs),
       n_berries=total)
+
+
+def order_metrics_padded(pred_ranks, human_ranks):
+  """Per-scene first pick, position matches and Kendall tau on padded ranks, in ``jax.numpy``.
+
+  A jit-able / vmappable companion of :func:`order_metrics` for evaluation inside training
+  loops. Both inputs are ``(N,)`` int rank arrays of one scene (0 = unranked / padding) that
+  rank the same berries, each a permutation of 1..m (not checked here).
+
+  Returns:
+    ``(first_pick, n_same, n_ranked, tau)``: ``first_pick`` 1.0 if the predicted first berry
+    is the human's first; ``n_same`` berries with the same position; ``n_ranked`` = m;
+    ``tau`` Kendall's tau (0 when m < 2). Aggregate over scenes as
+    ``mean(first_pick)``, ``sum(n_same) / sum(n_ranked)`` and the mean of ``tau`` over scenes
+    with ``n_ranked >= 2`` to get the :func:`order_metrics` figures.
+  """
+  import jax.numpy as jnp
+
+  p = jnp.asarray(pred_ranks)
+  h = jnp.asarray(human_ranks)
+  ranked = h > 0
+  first = jnp.any((p == 1) & (h == 1)).astype(jnp.float32)
+  n_same = jnp.sum(ranked & (p == h))
+  m = jnp.sum(ranked)
+  pair = ranked[:, None] & ranked[None, :]
+  sp = jnp.sign(p[:, None] - p[None, :])
+  sh = jnp.sign(h[:, None] - h[None, :])
+  conc = jnp.sum(jnp.where(pair, sp * sh, 0))
+  denom = m * (m - 1)
+  tau = jnp.where(denom > 0, conc / jnp.maximum(denom, 1), 0.0)
+  return first, n_same, m, tau

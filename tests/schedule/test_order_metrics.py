@@ -80,3 +80,20 @@ def test_closed_form_kendall_tau_equals_scipy(m, seed):
   assert kendall_tau(a, b) == pytest.approx(scipy.stats.kendalltau(a, b).statistic, abs=1e-12)
   tied = np.minimum(a, 3)  # ties: falls back to scipy's tau-b
   assert kendall_tau(tied, b) == pytest.approx(scipy.stats.kendalltau(tied, b).statistic)
+
+
+@given(st.lists(orders(), min_size=1, max_size=5))
+def test_padded_jax_metrics_match(pairs):
+  import jax
+  from jaxpick.schedule import order_metrics_padded
+  n = 12
+  pred = np.zeros((len(pairs), n), np.int32)
+  human = np.zeros((len(pairs), n), np.int32)
+  for k, (p, h) in enumerate(pairs):
+    pred[k, :len(p)] = p
+    human[k, :len(h)] = h
+  first, same, m, tau = jax.jit(jax.vmap(order_metrics_padded))(pred, human)
+  ref = order_metrics(list(pred), list(human))
+  assert float(np.mean(first)) == pytest.approx(ref.first_pick_accuracy)
+  assert float(np.sum(same) / np.sum(m)) == pytest.approx(ref.diagonal_fraction)
+  assert float(np.mean(np.asarray(tau)[np.asarray(m) >= 2])) == pytest.approx(ref.kendall_tau, abs=1e-6)
