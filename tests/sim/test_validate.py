@@ -1,7 +1,7 @@
 """validate: MJX against MuJoCo C, the metrics' flags, the kinematic check, selection, sharding.
 
-One small batch (N = 4, T = 12) and one plant are shared by every test so that MJX compiles
-once (about 15 s on 2 CPU cores).
+One small batch (N = 4, T = 12) and one plant are shared by every test; MJX compiles once in
+this process (about 30 s on 2 CPU cores) and once in the 4-device subprocess.
 """
 
 import json
@@ -54,12 +54,23 @@ def batch():
 
 @pytest.fixture(scope="module")
 def results(batch):
+  """MuJoCo C results only (cheap); MJX is compiled once, in :func:`test_mjx`."""
   traj, targets, scene = batch
-  return {b: sim.validate(traj, targets, scene=scene, backend=b).as_numpy()
-          for b in ("mjx", "mujoco")}
+  return {"mujoco": sim.validate(traj, targets, scene=scene, backend="mujoco").as_numpy()}
 
 
-def test_backends_agree(results):
+def test_mjx(batch, results, tmp_path):
+  """MJX equals MuJoCo C, and the 4-device sharded run equals the one-device run.
+
+  One test, so that MJX compiles once per process even under pytest-xdist.
+  """
+  traj, targets, scene = batch
+  results = dict(results, mjx=sim.validate(traj, targets, scene=scene, backend="mjx").as_numpy())
+  _check_backends_agree(results)
+  _check_sharded_equals_unsharded(batch, results, tmp_path)
+
+
+def _check_backends_agree(results):
   a, b = results["mjx"], results["mujoco"]
   np.testing.assert_allclose(a["final_q"], b["final_q"], atol=1e-4)
   for k in ("final_distance", "min_clearance_plant", "min_clearance_self", "min_clearance_floor",
@@ -153,7 +164,7 @@ print("RESULT" + json.dumps(out))
 """
 
 
-def test_sharded_equals_unsharded(batch, results, tmp_path):
+def _check_sharded_equals_unsharded(batch, results, tmp_path):
   """4 host devices, N = 3 padded to 4: the same numbers as the one-device path."""
   traj, targets, scene = batch
   np.savez(tmp_path / "b.npz", traj=traj, targets=targets, support=scene.support)
