@@ -12,7 +12,8 @@ Public API (see ``docs/sim.md``):
 - demonstrations: :func:`make_demos`, :func:`save_demos`, :func:`load_demos`,
   :func:`check_demos`, :func:`min_jerk`
 - validation: :func:`validate` (``backend="auto" | "mjx" | "mujoco"``, sharded over all
-  devices), :func:`kinematic_check`, :func:`select_best`, :class:`Thresholds`,
+  devices), :func:`kinematic_check`, :func:`select_best`, :func:`group_success_rate`,
+  :class:`Thresholds`,
   :class:`ValidationResult`, :func:`rollout_mujoco`
 """
 
@@ -23,14 +24,15 @@ from jaxpick.sim._model import (EE_NAME, HOME_Q, ModelNotFoundError, arm_xml, jo
                                 load_model, menagerie_path, model_path)
 from jaxpick.sim._rollout import rollout_mujoco
 from jaxpick.sim._scene import PlantScene, make_cluster, scene_xml
-from jaxpick.sim._validate import (Thresholds, ValidationResult, kinematic_check, select_best,
-                                   validate)
+from jaxpick.sim._validate import (Thresholds, ValidationResult, group_success_rate,
+                                   kinematic_check, select_best, validate)
 
 __all__ = [
     "EE_NAME", "HOME_Q", "ModelNotFoundError", "arm_xml", "joint_limits", "load_model",
     "menagerie_path", "model_path", "forward_kinematics", "ee_pose", "task_space", "mat_to_quat",
     "ik_one", "PlantScene", "make_cluster", "scene_xml", "CameraParams", "camera_pose",
     "box_to_target", "project", "make_demos", "save_demos", "load_demos", "check_demos",
-    "min_jerk", "validate", "kinematic_check", "select_best", "Thresholds", "ValidationResult",
+    "min_jerk", "validate", "kinematic_check", "select_best", "group_success_rate", "Thresholds",
+    "ValidationResult",
     "rollout_mujoco",
 ]

@@ -287,3 +287,25 @@ def select_best(result: ValidationResult, groups, cost=None) -> np.ndarray:
     if idx.size:
       best[g] = idx[np.argmin(c[idx])]
   return best
+
+
+def group_success_rate(result: ValidationResult, groups) -> np.ndarray:
+  """Fraction of valid samples in each group (e.g. the samples of one target's ProMP).
+
+  Args:
+    result: validation of N samples.
+    groups: (N,) int group ids 0..G-1.
+
+  Returns:
+    (G,) float64 success rates (NaN for a group without samples).
+  """
+  groups = np.asarray(groups)
+  ok = np.asarray(result.success)
+  if groups.shape != ok.shape:
+    raise ValueError(f"group_success_rate: groups {groups.shape} must match the results "
+                     f"{ok.shape}")
+  n_groups = int(groups.max()) + 1 if groups.size else 0
+  count = np.bincount(groups, minlength=n_groups).astype(np.float64)
+  hits = np.bincount(groups, weights=ok.astype(np.float64), minlength=n_groups)
+  with np.errstate(invalid="ignore", divide="ignore"):
+    return np.where(count > 0, hits / np.maximum(count, 1), np.nan)

@@ -132,6 +132,9 @@ def test_select_best(results):
   assert sim.select_best(r, np.array([0, 0, 0, 0]), cost).tolist() == [3]
   with pytest.raises(ValueError, match="groups"):
     sim.select_best(r, np.zeros(3, int))
+  rate = sim.group_success_rate(r, np.array([0, 2, 2, 0]))
+  np.testing.assert_array_equal(rate[[0, 2]], [1.0, 0.0])
+  assert np.isnan(rate[1])
 
 
 def test_input_errors(batch):
