@@ -3,7 +3,8 @@
 For each N the same N trajectories (T = 150 control steps at 30 Hz, from home to random
 postures around the reach posture, minimum-jerk timing) are rolled out by
 
-- MJX: ``jit(vmap(scan(scan(mjx.step))))`` on JAX's default device (float32), and
+- MJX: ``jit(vmap(scan(scan(mjx.step))))`` (float32), the batch sharded over all visible
+  devices (one device: plain), and
 - MuJoCo C: ``mujoco.rollout`` over all CPU threads of this process (float64),
 
 with ``substeps`` physics steps per control step (default 8: timestep 1/240 s), so
@@ -28,7 +29,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxpick import sim
-from jaxpick.sim import _demos, _kinematics, _model, _rollout
+from jax.sharding import NamedSharding, PartitionSpec
+
+from jaxpick.sim import _demos, _kinematics, _model, _rollout, _validate
 
 
 def make_trajectories(n: int, t: int, seed: int = 0) -> np.ndarray:
@@ -75,13 +78,18 @@ def main():
   print(f"backend {info['backend']} device {info['device']} x{info['n_devices']}, "
         f"{nthread} CPU threads for mujoco.rollout; T = {args.t}, substeps {args.substeps} "
         f"(timestep {info['timestep_s'] * 1e3:.3f} ms)")
-  roll = _kinematics.cpu_safe_jit(_rollout.make_mjx_rollout("", args.substeps))
+  # The MJX rollout alone, batch sharded over all visible devices as in validate.
+  sh = NamedSharding(_validate.batch_mesh(), PartitionSpec("batch"))
+  roll = _kinematics.cpu_safe_jit(_rollout.make_mjx_rollout("", args.substeps),
+                                  in_shardings=sh, out_shardings=sh)
   rows = []
   for n in ns:
     traj = make_trajectories(n, args.t)
     targets = np.asarray(sim.forward_kinematics(jnp.asarray(traj[:, -1])))
     steps = n * (args.t - 1) * args.substeps
-    x = jax.device_put(jnp.asarray(traj))
+    if n % len(jax.devices()):
+      raise SystemExit(f"N = {n} must be a multiple of the {len(jax.devices())} devices")
+    x = jax.device_put(traj, sh)
     t0 = time.perf_counter()
     q_m, _ = jax.block_until_ready(roll(x))
     first = time.perf_counter() - t0
