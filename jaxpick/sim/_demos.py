@@ -27,6 +27,7 @@ key            shape, dtype         meaning
 ``cluster_id`` (M,) int32           cluster configuration (0..4, :func:`make_cluster`)
 ``dt``         () f32               1/30 s
 ``goal_pos``   (M, 3) f32           the pre-grasp tcp goal (where the trajectory ends)
+``ik_residual`` (M,) f32            IK error of the goal (m; optional)
 =============  ===================  ====================================================
 
 References:
