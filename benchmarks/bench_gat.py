@@ -171,6 +171,8 @@ def main(argv=None):
   ap.add_argument("--batch-sizes", type=int, nargs="+", default=[32, 1024])
   ap.add_argument("--steps", type=int, default=None)
   ap.add_argument("--no-pyg", action="store_true")
+  ap.add_argument("--torch-threads", type=int, default=None,
+                  help="torch.set_num_threads for PyG (default: torch's own choice)")
   args = ap.parse_args(argv)
 
   import jax
@@ -187,6 +189,8 @@ def main(argv=None):
     try:
       import torch
       import torch_geometric
+      if args.torch_threads:
+        torch.set_num_threads(args.torch_threads)
       tdev = torch.device("cuda" if torch.cuda.is_available() else "cpu")
       print(f"torch {torch.__version__} torch_geometric {torch_geometric.__version__} "
             f"device={tdev} threads={torch.get_num_threads()}")

@@ -72,7 +72,7 @@ class TrainConfig:
   data_parallel: bool = False
   # decoding / evaluation
   decode: str = "all"
-  n_shuffles: int = 5
+  n_shuffles: int = 20
   progress: bool = True
   plots: bool = True
   baselines: bool = True

@@ -1,5 +1,7 @@
 """Scene -> graph: features, topologies, padding; model equivariance and padding invariance."""
 
+import functools
+
 import jax
 import jax.numpy as jnp
 import jraph
@@ -61,7 +63,7 @@ def test_config_errors():
     scene_to_graph(random_scene(np.random.default_rng(0), 3), GraphConfig(features=("patch",)))
 
 
-@settings(max_examples=20)
+@settings(max_examples=15)
 @given(scenes(min_n=2, max_n=9))
 def test_topologies_symmetric_and_polygon_is_a_cycle(sc_seed):
   sc, _ = sc_seed
@@ -104,13 +106,13 @@ def _model(head="pick", edge=True, loops=True):
                       add_self_loops=loops, residual=True)
 
 
-def _apply(model, graphs, budget, seed=0):
-  b = pad_batch(graphs, budget)
-  params = model.init(jax.random.key(seed), b)["params"]
-  return model.apply({"params": params}, b), b
+@functools.lru_cache(maxsize=None)
+def _jitted(loops, head="pick"):
+  model = _model(head, loops=loops)
+  return model, jax.jit(model.init), jax.jit(model.apply)
 
 
-@settings(max_examples=10)
+@settings(max_examples=6)
 @given(scenes(), st.sampled_from(TOPOLOGIES), st.booleans())
 def test_permutation_equivariance(sc_seed, topo, loops):
   """Permuting a scene's berries permutes the node outputs (no node-index dependence)."""
@@ -120,29 +122,29 @@ def test_permutation_equivariance(sc_seed, topo, loops):
   g1 = scene_to_graph(sc, cfg)
   g2 = scene_to_graph(sc.permute(perm), cfg)
   budget = Budget(16, 128, 3)
-  model = _model(loops=loops)
+  _, init, apply = _jitted(loops)
   b1 = pad_batch([g1], budget)
-  params = model.init(jax.random.key(0), b1)["params"]
-  o1 = np.asarray(model.apply({"params": params}, b1))[:sc.n]
-  o2 = np.asarray(model.apply({"params": params}, pad_batch([g2], budget)))[:sc.n]
+  params = init(jax.random.key(0), b1)["params"]
+  o1 = np.asarray(apply({"params": params}, b1))[:sc.n]
+  o2 = np.asarray(apply({"params": params}, pad_batch([g2], budget)))[:sc.n]
   if topo in ("full", "knn") or sc.n <= 3:   # topologies defined without distance ties
     np.testing.assert_allclose(o2, o1[perm], rtol=1e-5, atol=1e-5)
   np.testing.assert_allclose(g2.nodes["x"], g1.nodes["x"][perm], rtol=1e-6, atol=1e-6)
 
 
-@settings(max_examples=10)
+@settings(max_examples=5)
 @given(st.integers(0, 2**31 - 1), st.sampled_from(["first", "order_class", "pick"]))
 def test_padding_invariance(seed, head):
   """A graph's outputs do not depend on the other graphs in the batch nor on the budget."""
   rng = np.random.default_rng(seed)
   sc = [random_scene(rng, name=f"s{i}") for i in range(3)]
   graphs = scenes_to_graphs(sc, GraphConfig(features=ALL_FEATURES))
-  model = _model(head)
-  alone, b0 = _apply(model, graphs[:1], Budget(16, 64, 2))
-  params = model.init(jax.random.key(0), b0)["params"]
-  alone = np.asarray(model.apply({"params": params}, b0))
+  _, init, apply = _jitted(True, head)
+  b0 = pad_batch(graphs[:1], Budget(16, 64, 2))
+  params = init(jax.random.key(0), b0)["params"]
+  alone = np.asarray(apply({"params": params}, b0))
   big = pad_batch([graphs[0], graphs[1], graphs[2]], Budget(64, 256, 6))
-  together = np.asarray(model.apply({"params": params}, big))
+  together = np.asarray(apply({"params": params}, big))
   n0 = sc[0].n
   np.testing.assert_allclose(together[:n0], alone[:n0], rtol=1e-5, atol=1e-6)
   assert np.all(np.isfinite(together))

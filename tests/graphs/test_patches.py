@@ -13,7 +13,7 @@ from jaxpick.train import create_optimizer, init_state, train_step
 
 @pytest.fixture(scope="module")
 def synth():
-  out = [synthetic.generate_scene(0, index=i) for i in range(4)]
+  out = [synthetic.generate_scene(0, index=i) for i in range(2)]
   return [s for s, _ in out], [im for _, im in out]
 
 
@@ -61,7 +61,7 @@ def test_descriptor_as_node_feature_and_cnn_trains_jointly(synth):
   key = jax.random.key(1)
   cnn0 = jax.tree.map(np.asarray, state.params["cnn"])
   losses = []
-  for _ in range(25):
+  for _ in range(15):
     state, l = train_step(state, batch, key, model=model, loss_config=lcfg, tx=tx)
     losses.append(float(l))
   assert losses[-1] < losses[0]

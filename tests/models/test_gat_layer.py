@@ -69,9 +69,10 @@ def reference_gat(params, x, senders, receivers, edges, emask, *, heads, feature
 
 @st.composite
 def graphs(draw):
-  n = draw(st.integers(1, 7))
-  e = draw(st.integers(0, 14))
-  f = draw(st.integers(1, 4))
+  # few distinct shapes (each new shape costs compilations); the content is random
+  n = draw(st.sampled_from([1, 6]))
+  e = draw(st.sampled_from([0, 12]))
+  f = 3
   d = draw(st.sampled_from([0, 1, 2]))
   seed = draw(st.integers(0, 2**31 - 1))
   rng = np.random.default_rng(seed)

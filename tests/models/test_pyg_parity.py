@@ -5,6 +5,7 @@ in jaxpick, on the source's 120 validation graphs with the source's own node fea
 edges, and asserts the same outputs to 1e-5.
 """
 
+import functools
 import json
 
 import jax
@@ -13,8 +14,8 @@ import numpy as np
 import pytest
 
 from jaxpick._paths import data_path
-from jaxpick.graphs import (BIGI_DISTANCE_SCALE, Budget, pad_batch, pairwise_box_distance,
-                            undirected_edges)
+from jaxpick.graphs import BIGI_DISTANCE_SCALE, Budget, pad_batch, undirected_edges
+from jaxpick.schedule import pairwise_box_distance
 from jaxpick.models import (GATConv, GATScheduler, load_pyg_checkpoint, scheduler_params_from_pyg)
 
 BIGI = data_path("bigi_gat", required=False)
@@ -36,15 +37,22 @@ def _torch():
   return torch, tg
 
 
+@functools.lru_cache(maxsize=1)
 def source_graphs():
   """The source's graphs: features [x, y, occ_score, occ_leaf, ripeness], 'bigi' edges."""
   entries = json.loads((BIGI / "gnnann_val.json").read_text())
+  n_max = max(len(e["boxes"]) for e in entries)
+  padded = np.zeros((len(entries), n_max, 4), np.float32)
+  for k, e in enumerate(entries):
+    padded[k, :len(e["boxes"])] = e["boxes"]
+  all_dist = np.asarray(jax.jit(jax.vmap(pairwise_box_distance))(padded), np.float64)
   out = []
-  for e in entries:
+  for k, e in enumerate(entries):
     boxes = np.asarray(e["boxes"], np.float64)
+    dist = all_dist[k, :len(boxes), :len(boxes)].copy()
+    np.fill_diagonal(dist, 0.0)
     x = np.stack([boxes[:, 0], boxes[:, 1], np.asarray(e["occ_score"], float),
                   np.asarray(e["occ_leaf"], float), np.asarray(e["ripeness"], float)], 1)
-    dist = pairwise_box_distance(boxes)
     pairs = undirected_edges(dist, "bigi")
     s = np.array([i for i, j in pairs] + [j for i, j in pairs], np.int32)
     r = np.array([j for i, j in pairs] + [i for i, j in pairs], np.int32)

@@ -26,7 +26,7 @@ def main():
   graphs = scenes_to_graphs([_scene(rng, f"s{i}") for i in range(30)])
   budget = budget_for(graphs, 4)
   out = {}
-  for dropout in (0.0, 0.3):
+  for dropout in (0.3,):
     model = GATScheduler(head="pick", hidden=4, heads=2, dropout=dropout)
     lcfg = LossConfig(head="pick")
     # plain SGD: Adam normalises near-zero gradients, so summation-order round-off

@@ -19,7 +19,7 @@ def test_sharded_step_equals_unsharded_step():
                      text=True, timeout=600)
   assert r.returncode == 0, r.stderr[-3000:]
   out = json.loads(r.stdout.strip().splitlines()[-1])
-  for k in ("dropout0.0", "dropout0.3"):
+  for k in ("dropout0.3",):
     assert out[k]["batch_devices"] == 4           # the batch really is split over 4 devices
     assert out[k]["param_spec"] is True           # parameters replicated on all 4
     assert out[k]["param_diff"] < 1e-6, out

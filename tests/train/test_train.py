@@ -1,16 +1,14 @@
 """End to end: tiny config into tmp_path, Orbax round trip, exact resume, bad checkpoints."""
 
 import json
-import pathlib
 
 import jax
 import numpy as np
 import pytest
 
 from jaxpick.data import Scene
-from jaxpick.train import (CheckpointError, evaluate, evaluate_checkpoint, load_config,
-                           restore_params, train_and_evaluate)
-from jaxpick.graphs import budget_for, scenes_to_graphs
+from jaxpick.train import (CheckpointError, evaluate_checkpoint, load_config, restore_params,
+                           train_and_evaluate)
 
 
 def _scene(rng, name):
@@ -28,27 +26,25 @@ def _scene(rng, name):
                ripe=ripe, occlusion=occ, order=order)
 
 
-@pytest.fixture(scope="module")
-def data():
+def test_end_to_end_tiny_resume_checkpoints_and_eval(tmp_path):
+  """One test (the trained run is shared by all checks; pytest-xdist would split fixtures).
+
+  1. tiny config, 3 epochs, into tmp_path: report, metrics.jsonl, config JSON, plots;
+     Orbax round trip: restore_params gives the trained parameters.
+  2. interrupted after epoch 1 and resumed: identical parameters, report and log.
+  3. a different config in the same work dir, and corrupt files, raise CheckpointError.
+  4. evaluate_checkpoint writes metrics.json; a permuted file gives the same metrics.
+  """
   rng = np.random.default_rng(0)
-  return ([_scene(rng, f"t{i}") for i in range(60)], [_scene(rng, f"v{i}") for i in range(20)])
-
-
-@pytest.fixture(scope="module")
-def tiny():
-  return load_config("configs/tiny.json", ["epochs=3"])
-
-
-@pytest.fixture(scope="module")
-def full_run(tmp_path_factory, data, tiny):
-  wd = tmp_path_factory.mktemp("full")
-  return wd, train_and_evaluate(tiny, wd, train_scenes=data[0], val_scenes=data[1])
-
-
-def test_end_to_end_tiny_with_orbax_round_trip(full_run, tiny):
-  wd, rep = full_run
-  for k in ("first_pick_accuracy", "precision", "recall", "diagonal", "kendall_tau"):
-    assert 0 <= rep["gat"][k] <= 1 or k == "kendall_tau"
+  train = [_scene(rng, f"t{i}") for i in range(60)]
+  val = [_scene(rng, f"v{i}") for i in range(20)]
+  tiny = load_config("configs/tiny.json", ["epochs=3"])
+  wd = tmp_path / "full"
+  rep = train_and_evaluate(tiny, wd, train_scenes=train, val_scenes=val)
+  # 1
+  for k in ("first_pick_accuracy", "precision", "recall", "diagonal"):
+    assert 0 <= rep["gat"][k] <= 1
+  assert -1 <= rep["gat"]["kendall_tau"] <= 1
   assert set(rep["baselines"]) >= {"min_max", "easiness", "random_shuffled"}
   lines = (wd / "metrics.jsonl").read_text().splitlines()
   assert [json.loads(l)["epoch"] for l in lines] == [1, 2, 3]
@@ -61,27 +57,19 @@ def test_end_to_end_tiny_with_orbax_round_trip(full_run, tiny):
   jax.tree.map(np.testing.assert_array_equal, params, rep["params"])
   saved = json.loads((wd / "report.json").read_text())
   assert saved["gat"]["first_pick_accuracy"] == rep["gat"]["first_pick_accuracy"]
-
-
-def test_resume_reproduces_uninterrupted_run(tmp_path, full_run, data, tiny):
-  _, rep = full_run
+  # 2
   quick = tiny.replace(plots=False, baselines=False)   # cosmetic: same training
-  out = train_and_evaluate(quick, tmp_path, train_scenes=data[0], val_scenes=data[1],
-                           stop_after_epoch=1)
+  wd2 = tmp_path / "resumed"
+  out = train_and_evaluate(quick, wd2, train_scenes=train, val_scenes=val, stop_after_epoch=1)
   assert out["interrupted_at_epoch"] == 1
-  resumed = train_and_evaluate(quick, tmp_path, train_scenes=data[0], val_scenes=data[1])
+  assert len((wd2 / "metrics.jsonl").read_text().splitlines()) == 1
+  resumed = train_and_evaluate(quick, wd2, train_scenes=train, val_scenes=val)
   jax.tree.map(np.testing.assert_array_equal, resumed["params"], rep["params"])
   assert resumed["gat"] == rep["gat"]
-  a = (tmp_path / "metrics.jsonl").read_text()
-  b = (full_run[0] / "metrics.jsonl").read_text()
-  assert a == b
-
-
-def test_mismatched_and_corrupt_checkpoints(tmp_path, full_run, data, tiny):
-  wd, _ = full_run
+  assert (wd2 / "metrics.jsonl").read_text() == (wd / "metrics.jsonl").read_text()
+  # 3
   with pytest.raises(CheckpointError, match="different config.*hidden"):
-    train_and_evaluate(tiny.replace(hidden=8), wd, train_scenes=data[0], val_scenes=data[1])
-  # corrupt a copy of the run
+    train_and_evaluate(tiny.replace(hidden=8), wd, train_scenes=train, val_scenes=val)
   import shutil
   bad = tmp_path / "bad"
   shutil.copytree(wd, bad)
@@ -94,22 +82,18 @@ def test_mismatched_and_corrupt_checkpoints(tmp_path, full_run, data, tiny):
     restore_params(bad, which="latest")
   with pytest.raises(CheckpointError, match="not a jaxpick training work dir"):
     restore_params(tmp_path / "nowhere")
-
-
-def test_evaluate_checkpoint_and_permuted_files_give_same_metrics(tmp_path, full_run, data):
-  wd, _ = full_run
-  val = data[1]
-  out = evaluate_checkpoint(wd, val, tmp_path / "eval", plots=False, n_shuffles=2)
-  assert set(out["baselines"]) >= {"min_max", "easiness", "random_shuffled"}
+  # 4
+  ev = evaluate_checkpoint(wd, val, tmp_path / "eval", plots=False, n_shuffles=2)
+  assert set(ev["baselines"]) >= {"min_max", "easiness", "random_shuffled"}
   m = json.loads((tmp_path / "eval" / "metrics.json").read_text())
   for k in ("first_pick_accuracy", "precision", "recall", "diagonal", "kendall_tau"):
-    assert m[k] == out[k]
-  rng = np.random.default_rng(5)
-  permuted = [s.permute(rng.permutation(s.n)) for s in val]
-  out2 = evaluate_checkpoint(wd, permuted, tmp_path / "eval2", plots=False, n_shuffles=2,
-                             baselines=False)
+    assert m[k] == ev[k]
+  assert ev["first_pick_accuracy"] == pytest.approx(rep["gat"]["first_pick_accuracy"])
+  prng = np.random.default_rng(5)
+  permuted = [s.permute(prng.permutation(s.n)) for s in val]
+  ev2 = evaluate_checkpoint(wd, permuted, tmp_path / "eval2", plots=False, baselines=False)
   for k in ("first_pick_accuracy", "diagonal", "kendall_tau"):
-    assert out2[k] == pytest.approx(out[k], abs=1e-12)
+    assert ev2[k] == pytest.approx(ev[k], abs=1e-12)
 
 
 def test_config_overrides_and_errors(tmp_path):
