@@ -22,7 +22,7 @@ import jax.numpy as jnp
 import jraph
 import numpy as np
 
-from jaxpick.models._gat import _glorot, leaky_head
+from jaxpick.models._gat import _glorot, _Kernel, leaky_head
 
 Array = jax.Array
 
@@ -110,9 +110,10 @@ class DenseGATConv(nn.Module):
         cnt = jnp.sum(w, 2)
         fill = jnp.sum(edges * w, 2) / jnp.where(cnt > 0, cnt, 1)          # (B, N, D)
         edges = jnp.where(eye[..., None], fill[:, :, None, :], edges)
-      we = nn.Dense(H * C, use_bias=False, kernel_init=_glorot, name="lin_edge")(edges)
+      w_e = _Kernel((edges.shape[-1], H * C), name="lin_edge")()
       att_edge = self.param("att_edge", _glorot, (H, C))
-      logits = logits + jnp.einsum("bijhc,hc->bijh", we.reshape(b, n, n, H, C), att_edge)
+      w_att = jnp.einsum("dhc,hc->dh", w_e.reshape(-1, H, C), att_edge)
+      logits = logits + jnp.einsum("bijd,dh->bijh", edges, w_att)
     if self.add_self_loops:
       adj = adj | (eye & mask[:, :, None])
     logits = nn.leaky_relu(logits, self.negative_slope)

@@ -91,6 +91,15 @@ def _self_loop_inputs(num_nodes: int, senders: Array, receivers: Array, edges: A
   return new_s, new_r, new_e, new_mask
 
 
+class _Kernel(nn.Module):
+  """A bare Dense kernel (params ``{"kernel": (D, K)}``, glorot), returned un-applied."""
+  shape: tuple[int, int]
+
+  @nn.compact
+  def __call__(self) -> Array:
+    return self.param("kernel", _glorot, self.shape)
+
+
 class GATConv(nn.Module):
   """Multi-head graph attention layer (GAT, or GATv2 with ``v2=True``).
 
@@ -153,9 +162,12 @@ class GATConv(nn.Module):
       att_dst = self.param("att_dst", _glorot, (H, C))
       logits = (jnp.sum(xs * att_src[None], -1)[senders] + jnp.sum(xd * att_dst[None], -1)[receivers])
       if edges is not None:
-        we = nn.Dense(H * C, use_bias=False, kernel_init=_glorot, name="lin_edge")(edges)
+        w_e = _Kernel((edges.shape[-1], H * C), name="lin_edge")()
         att_edge = self.param("att_edge", _glorot, (H, C))
-        logits = logits + jnp.sum(we.reshape(-1, H, C) * att_edge[None], -1)
+        # a_edge . (W_e e) = e . (W_e a_edge): an (E, D) x (D, H) product instead of
+        # materialising the (E, H, C) edge embeddings.
+        w_att = jnp.einsum("dhc,hc->dh", w_e.reshape(-1, H, C), att_edge)
+        logits = logits + edges @ w_att
       logits = nn.leaky_relu(logits, self.negative_slope)
     else:
       xs = nn.Dense(H * C, use_bias=False, kernel_init=_glorot, name="lin_src")(nodes)
@@ -163,8 +175,8 @@ class GATConv(nn.Module):
       xs, xd = xs.reshape(n, H, C), xd.reshape(n, H, C)
       z = xs[senders] + xd[receivers]
       if edges is not None:
-        we = nn.Dense(H * C, use_bias=False, kernel_init=_glorot, name="lin_edge")(edges)
-        z = z + we.reshape(-1, H, C)
+        w_e = _Kernel((edges.shape[-1], H * C), name="lin_edge")()
+        z = z + (edges @ w_e).reshape(-1, H, C)
       att = self.param("att", _glorot, (H, C))
       logits = jnp.sum(nn.leaky_relu(z, self.negative_slope) * att[None], -1)
 
