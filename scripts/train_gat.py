@@ -33,7 +33,7 @@ def main(argv=None):
   ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                   help="override a config field (JSON value), repeatable")
   args = ap.parse_args(argv)
-  from jaxpick.train import load_config, train_and_evaluate
+  from jaxpick.train import format_report, load_config, train_and_evaluate
   over = list(args.set)
   for flag, key in ((args.data, "train_instances"), (args.unripe, "train_unripe"),
                     (args.val_data, "val_instances"), (args.val_unripe, "val_unripe")):
@@ -42,16 +42,8 @@ def main(argv=None):
   config = load_config(args.config, over)
   report = train_and_evaluate(config, args.workdir)
   report.pop("params", None)
-  g, b = report["gat"], report["baselines"]
-  rows = [("GAT (" + config.head + ")", g)] + [(k, b[k]) for k in
-                                                  ("min_max", "easiness", "random_shuffled")]
-  print(f"\nvalidation split ({report['n_val']} scenes), model chosen on a {report['n_holdout']}"
-        f"-scene holdout of train; best epoch {report['best_epoch']}, "
-        f"{report['train_seconds']:.0f} s")
-  print(f"{'method':<22}{'first-pick':>11}{'diagonal':>10}{'Kendall tau':>13}")
-  for name, m in rows:
-    print(f"{name:<22}{m['first_pick_accuracy']:>11.3f}{m['diagonal']:>10.3f}"
-          f"{m['kendall_tau']:>13.3f}")
+  print()
+  print(format_report(report))
   print(f"report: {pathlib.Path(args.workdir) / 'report.json'}")
   return 0
 

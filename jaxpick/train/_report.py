@@ -91,3 +91,20 @@ def evaluate_checkpoint(checkpoint: str | os.PathLike, scenes: Sequence[Scene],
                                       split=split)
   (out_dir / "metrics.json").write_text(json.dumps(out, indent=1))
   return out
+
+
+def format_report(report: dict) -> str:
+  """A text table of a :func:`jaxpick.train.train_and_evaluate` report (GAT vs heuristics)."""
+  g, b = report["gat"], report.get("baselines", {})
+  head = report.get("config", {}).get("head", "?")
+  rows = [(f"GAT ({head})", g)] + [(k, b[k]) for k in ("min_max", "easiness", "random_shuffled")
+                                   if k in b]
+  lines = [f"validation split ({report['n_val']} scenes); model chosen on a "
+           f"{report['n_holdout']}-scene holdout of train; best epoch {report['best_epoch']}, "
+           f"{report['train_seconds']:.0f} s",
+           f"{'method':<22}{'first-pick':>11}{'precision':>10}{'recall':>8}{'diagonal':>10}"
+           f"{'Kendall tau':>13}"]
+  for name, m in rows:
+    lines.append(f"{name:<22}{m['first_pick_accuracy']:>11.3f}{m['precision']:>10.3f}"
+                 f"{m['recall']:>8.3f}{m['diagonal']:>10.3f}{m['kendall_tau']:>13.3f}")
+  return "\n".join(lines)

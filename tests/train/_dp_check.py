@@ -62,6 +62,16 @@ def main():
                                      for x, y in zip(jax.tree.leaves(a.params),
                                                      jax.tree.leaves(c.params))),
                    "loss_diff": abs(float(la) - float(lc))}
+  # the whole training loop with data_parallel=True on the 4 devices
+  import tempfile
+  from jaxpick.train import load_config, train_and_evaluate
+  cfg = load_config("configs/tiny.json", ["epochs=2", "data_parallel=true", "plots=false",
+                                          "baselines=false"])
+  scenes = [_scene(rng, f"t{i}") for i in range(40)]
+  with tempfile.TemporaryDirectory() as wd:
+    rep = train_and_evaluate(cfg, wd, train_scenes=scenes[:30], val_scenes=scenes[30:])
+  out["loop"] = {"epochs_run": rep["epochs_run"], "acc": rep["gat"]["first_pick_accuracy"],
+                 "steps": rep["steps"]}
   print(json.dumps(out))
 
 

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from jaxpick.data import Scene
-from jaxpick.train import (CheckpointError, evaluate_checkpoint, load_config, restore_params,
-                           train_and_evaluate)
+from jaxpick.train import (CheckpointError, evaluate_checkpoint, format_report, load_config,
+                           restore_params, train_and_evaluate)
 
 
 def _scene(rng, name):
@@ -57,6 +57,8 @@ def test_end_to_end_tiny_resume_checkpoints_and_eval(tmp_path):
   jax.tree.map(np.testing.assert_array_equal, params, rep["params"])
   saved = json.loads((wd / "report.json").read_text())
   assert saved["gat"]["first_pick_accuracy"] == rep["gat"]["first_pick_accuracy"]
+  text = format_report(saved)
+  assert "GAT (pick)" in text and "min_max" in text
   # 2
   quick = tiny.replace(plots=False, baselines=False)   # cosmetic: same training
   wd2 = tmp_path / "resumed"
