@@ -13,7 +13,9 @@ import sys
 
 def main(argv=None):
   ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
-  ap.add_argument("--checkpoint", required=True, help="training work dir (or its checkpoints/)")
+  ap.add_argument("--checkpoint", required=True,
+                  help="training work dir (or its checkpoints/); an ensemble work dir "
+                       "(model_0, model_1, ...) is evaluated as the ensemble")
   ap.add_argument("--data", required=True, help="COCO instances JSON (or VIA 2.x JSON)")
   ap.add_argument("--unripe", help="unripe detections (the real data's unripe.json)")
   ap.add_argument("--out", required=True, help="output folder")

@@ -1,13 +1,14 @@
 #!/usr/bin/env python
 """Trains the GAT scheduler (thin wrapper over ``jaxpick.train.train_and_evaluate``).
 
-With no arguments it trains the default model (``configs/default.json``) on the bundled real
-data into ``runs/gat``, choosing the checkpoint on a holdout part of the training split and
-reporting it on the validation split beside min-max, easiness and random.
+With no arguments it trains the default model (``configs/default.json``), an ensemble of 5
+seeds, on the bundled real data into ``runs/gat`` (members in ``runs/gat/model_k``), choosing
+each member's checkpoint on a holdout part of the training split and reporting the ensemble on
+the validation split beside min-max, easiness and random.
 
 Examples:
   python scripts/train_gat.py
-  python scripts/train_gat.py --config configs/listwise.json --workdir runs/gat_listwise
+  python scripts/train_gat.py --config configs/listwise.json --ensemble 1 --workdir runs/gat_pl
   python scripts/train_gat.py --set epochs=10 --set learning_rate=1e-3
   python scripts/train_gat.py --data my_train.json --unripe my_unripe.json \\
       --val-data my_val.json --val-unripe my_unripe.json
@@ -30,17 +31,23 @@ def main(argv=None):
   ap.add_argument("--unripe", help="unripe detections of --data")
   ap.add_argument("--val-data", help="COCO instances to report on (default: bundled val split)")
   ap.add_argument("--val-unripe", help="unripe detections of --val-data")
+  ap.add_argument("--ensemble", type=int, default=5, metavar="N",
+                  help="train N models (seeds seed..seed+N-1, each in WORKDIR/model_k) and order "
+                       "by their mean score (default 5; 1 = a single model in WORKDIR)")
   ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                   help="override a config field (JSON value), repeatable")
   args = ap.parse_args(argv)
-  from jaxpick.train import format_report, load_config, train_and_evaluate
+  from jaxpick.train import format_report, load_config, train_and_evaluate, train_ensemble
   over = list(args.set)
   for flag, key in ((args.data, "train_instances"), (args.unripe, "train_unripe"),
                     (args.val_data, "val_instances"), (args.val_unripe, "val_unripe")):
     if flag:
       over.append(f"{key}={json.dumps(flag)}")
   config = load_config(args.config, over)
-  report = train_and_evaluate(config, args.workdir)
+  if args.ensemble > 1:
+    report = train_ensemble(config, args.workdir, args.ensemble)
+  else:
+    report = train_and_evaluate(config, args.workdir)
   report.pop("params", None)
   print()
   print(format_report(report))

@@ -3,7 +3,8 @@
 from jaxpick.train._checkpoint import CheckpointError, RunCheckpoints, read_config
 from jaxpick.train._config import TrainConfig, config_from_dict, load_config
 from jaxpick.train._evaluate import baseline_metrics, ranks_from_scores, scheduler_metrics
-from jaxpick.train._loop import epoch_order, evaluate, split_holdout, train_and_evaluate
+from jaxpick.train._loop import (ensemble_scores, epoch_order, evaluate, member_dirs,
+                                 split_holdout, train_and_evaluate, train_ensemble)
 from jaxpick.train._parallel import (data_parallel_train_step, make_mesh, replicate, shard,
                                      stacked_batches)
 from jaxpick.train._pick_one import pick_one_ranks
@@ -14,7 +15,7 @@ from jaxpick.train._steps import (TrainState, create_optimizer, eval_step, init_
 __all__ = [
     "CheckpointError", "RunCheckpoints", "TrainConfig", "TrainState", "baseline_metrics",
     "config_from_dict", "create_optimizer", "epoch_order", "eval_step", "evaluate",
-    "evaluate_checkpoint", "format_report", "restore_params", "data_parallel_train_step", "make_mesh",
+    "evaluate_checkpoint", "format_report", "train_ensemble", "ensemble_scores", "member_dirs", "restore_params", "data_parallel_train_step", "make_mesh",
     "replicate", "shard", "stacked_batches",
     "init_state", "load_config", "pick_one_ranks", "predict", "ranks_from_scores",
     "read_config", "scheduler_metrics", "split_holdout", "train_and_evaluate", "train_step",

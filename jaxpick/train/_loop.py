@@ -234,3 +234,77 @@ def train_and_evaluate(config: TrainConfig, workdir: str | os.PathLike, *,
 def _batch_sizes(graphs, budget, config, epoch):
   from jaxpick.graphs import batches
   yield from batches(graphs, budget, order=epoch_order(len(graphs), config.seed, epoch))
+
+
+def member_dirs(workdir: str | os.PathLike) -> list[pathlib.Path]:
+  """The member work dirs ``model_0, model_1, ...`` of an ensemble work dir (sorted)."""
+  wd = pathlib.Path(workdir)
+  dirs = [p for p in wd.glob("model_*") if p.is_dir() and p.name[6:].isdigit()]
+  return sorted(dirs, key=lambda p: int(p.name[6:]))
+
+
+def ensemble_scores(params_list, graphs, budget: Budget, config: TrainConfig) -> list[np.ndarray]:
+  """Per graph, the mean node score of several parameter sets (same config)."""
+  model, lcfg = config.model(), config.loss_config()
+  all_scores = [predict(p, graphs, budget, model=model, loss_config=lcfg)[0] for p in params_list]
+  return [np.mean([s[g] for s in all_scores], 0) for g in range(len(graphs))]
+
+
+def train_ensemble(config: TrainConfig, workdir: str | os.PathLike, n_models: int = 5, *,
+                   train_scenes: Sequence[Scene] | None = None,
+                   val_scenes: Sequence[Scene] | None = None) -> dict:
+  """Trains ``n_models`` GATs (seeds ``config.seed + k``) and evaluates their mean score.
+
+  Each member is an ordinary :func:`train_and_evaluate` run in ``workdir/model_k`` (resumable,
+  its own checkpoints, early stopping on the train holdout). The ensemble orders berries by
+  the members' mean node score. Writes ``workdir/report.json`` and plots.
+
+  Returns:
+    ``gat`` (ensemble metrics on val), ``members`` (each member's val metrics),
+    ``members_mean`` / ``members_sd``, ``baselines``, ``holdout`` (ensemble), counts, seconds.
+  """
+  if n_models < 1:
+    raise ValueError(f"n_models must be >= 1, got {n_models}")
+  t0 = time.time()
+  workdir = pathlib.Path(workdir)
+  workdir.mkdir(parents=True, exist_ok=True)
+  if train_scenes is None:
+    train_scenes = load_scenes(config.train_instances, config.train_unripe, "train")
+  if val_scenes is None:
+    val_scenes = load_scenes(config.val_instances, config.val_unripe, "val")
+  reports = []
+  for k in range(n_models):
+    cfg = config.replace(seed=config.seed + k, plots=False, baselines=(k == 0))
+    reports.append(train_and_evaluate(cfg, workdir / f"model_{k}", train_scenes=train_scenes,
+                                      val_scenes=val_scenes))
+  data = Data(config, list(train_scenes), list(val_scenes))
+  params = [r["params"] for r in reports]
+  keys = ("first_pick_accuracy", "precision", "recall", "diagonal", "kendall_tau")
+  out = {"config": config.to_dict(), "n_models": n_models,
+         "seeds": [config.seed + k for k in range(n_models)],
+         "best_epoch": [r["best_epoch"] for r in reports],
+         "n_fit": len(data.fit), "n_holdout": len(data.hold), "n_val": len(data.val),
+         "members": [{k: r["gat"][k] for k in keys} for r in reports]}
+  for k in keys:
+    v = np.array([m[k] for m in out["members"]])
+    out.setdefault("members_mean", {})[k] = float(v.mean())
+    out.setdefault("members_sd", {})[k] = float(v.std(ddof=1)) if len(v) > 1 else 0.0
+  hs = ensemble_scores(params, data.hold, data.budget, config)
+  out["holdout"] = scheduler_metrics(ranks_from_scores(hs, data.hold_scenes), data.hold_scenes)
+  vs = ensemble_scores(params, data.val, data.budget, config)
+  ranks = ranks_from_scores(vs, data.val_scenes)
+  out["gat"] = scheduler_metrics(ranks, data.val_scenes)
+  out["baselines"] = reports[0].get("baselines", {})
+  if config.plots:
+    from jaxpick.schedule.report import heuristic_ranks
+    from jaxpick.train._plots import write_report_plots
+    history = [json.loads(l) for l in (workdir / "model_0" / "metrics.jsonl").read_text().splitlines()]
+    out["plots"] = write_report_plots(
+        workdir / "plots", scenes=data.val_scenes, gat_ranks=ranks,
+        minmax_ranks=heuristic_ranks(data.val_scenes, "min_max"),
+        easiness_ranks=heuristic_ranks(data.val_scenes, "easiness"), split="val",
+        history=history)
+  out["train_seconds"] = time.time() - t0
+  (workdir / "report.json").write_text(json.dumps(out, indent=1))
+  out["params"] = params
+  return out

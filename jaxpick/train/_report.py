@@ -64,17 +64,28 @@ def evaluate_checkpoint(checkpoint: str | os.PathLike, scenes: Sequence[Scene],
     "baselines": {...}, "n_scenes", "checkpoint"}``; the top level also repeats the GAT's
     ``first_pick_accuracy``, ``precision``, ``recall``, ``diagonal``, ``kendall_tau``.
   """
-  from jaxpick.train._evaluate import baseline_metrics
-  from jaxpick.train._loop import evaluate
-  config, params = restore_params(checkpoint)
+  from jaxpick.train._evaluate import baseline_metrics, ranks_from_scores, scheduler_metrics
+  from jaxpick.train._loop import ensemble_scores, evaluate, member_dirs
+  members = member_dirs(checkpoint)
+  if members:   # an ensemble work dir (train_ensemble): mean score of its members
+    restored = [restore_params(m) for m in members]
+    config = restored[0][0]
+  else:
+    config, params = restore_params(checkpoint)
   scenes = [s for s in scenes if s.has_order]
   if not scenes:
     raise ValueError("evaluate_checkpoint: no scene with a human order to evaluate against")
   graphs, scenes = scenes_to_graphs(scenes, config.graph_config(), seed=config.split_seed + 2,
                                     return_scenes=True)
   budget = budget_for(graphs, config.batch_size, slack=config.budget_slack)
-  m = evaluate(params, graphs, scenes, budget, config)
-  ranks = m.pop("ranks")
+  if members:
+    ranks = ranks_from_scores(ensemble_scores([p for _, p in restored], graphs, budget, config),
+                              scenes)
+    m = scheduler_metrics(ranks, scenes)
+    m["n_models"] = len(members)
+  else:
+    m = evaluate(params, graphs, scenes, budget, config)
+    ranks = m.pop("ranks")
   out = {k: m[k] for k in ("first_pick_accuracy", "precision", "recall", "diagonal",
                            "kendall_tau")}
   out.update(gat=m, n_scenes=len(scenes), checkpoint=os.fspath(checkpoint))
@@ -97,8 +108,12 @@ def format_report(report: dict) -> str:
   """A text table of a :func:`jaxpick.train.train_and_evaluate` report (GAT vs heuristics)."""
   g, b = report["gat"], report.get("baselines", {})
   head = report.get("config", {}).get("head", "?")
-  rows = [(f"GAT ({head})", g)] + [(k, b[k]) for k in ("min_max", "easiness", "random_shuffled")
-                                   if k in b]
+  if "n_models" in report:
+    rows = [(f"GAT ({head}) x{report['n_models']}", g),
+            ("  members, mean", report["members_mean"])]
+  else:
+    rows = [(f"GAT ({head})", g)]
+  rows += [(k, b[k]) for k in ("min_max", "easiness", "random_shuffled") if k in b]
   lines = [f"validation split ({report['n_val']} scenes); model chosen on a "
            f"{report['n_holdout']}-scene holdout of train; best epoch {report['best_epoch']}, "
            f"{report['train_seconds']:.0f} s",

@@ -8,7 +8,7 @@ import pytest
 
 from jaxpick.data import Scene
 from jaxpick.train import (CheckpointError, evaluate_checkpoint, format_report, load_config,
-                           restore_params, train_and_evaluate)
+                           restore_params, train_and_evaluate, train_ensemble)
 
 
 def _scene(rng, name):
@@ -96,6 +96,15 @@ def test_end_to_end_tiny_resume_checkpoints_and_eval(tmp_path):
   ev2 = evaluate_checkpoint(wd, permuted, tmp_path / "eval2", plots=False, baselines=False)
   for k in ("first_pick_accuracy", "diagonal", "kendall_tau"):
     assert ev2[k] == pytest.approx(ev[k], abs=1e-12)
+  # 5. an ensemble of 2: member 0 is the run above (same seed), ensemble = mean score
+  ens = train_ensemble(quick.replace(plots=True), tmp_path / "ens", 2, train_scenes=train,
+                       val_scenes=val)
+  jax.tree.map(np.testing.assert_array_equal, ens["params"][0], rep["params"])
+  assert ens["members"][0]["first_pick_accuracy"] == rep["gat"]["first_pick_accuracy"]
+  assert "GAT (pick) x2" in format_report(json.loads((tmp_path / "ens" / "report.json").read_text()))
+  ee = evaluate_checkpoint(tmp_path / "ens", val, tmp_path / "eval3", plots=False, baselines=False)
+  assert ee["gat"]["n_models"] == 2
+  assert ee["first_pick_accuracy"] == pytest.approx(ens["gat"]["first_pick_accuracy"])
 
 
 def test_config_overrides_and_errors(tmp_path):
