@@ -75,6 +75,40 @@ def bench_jax(batches_np, budget, steps, warmup):
   return (time.perf_counter() - t0) / steps, compile_s
 
 
+def bench_data_parallel(batches_np, steps, warmup):
+  """jaxpick data-parallel step: one padded batch per device, sharded over all devices."""
+  import jax
+  from jaxpick.models import GATScheduler, LossConfig
+  from jaxpick.train import (create_optimizer, data_parallel_train_step, init_state, make_mesh,
+                             replicate, shard)
+  from jaxpick.train._parallel import stack_batches
+  mesh = make_mesh()
+  d = mesh.size
+  model = GATScheduler(head="first", hidden=8, heads=5, dropout=0.2, residual=False)
+  lcfg = LossConfig(head="first")
+  tx = create_optimizer(optimizer="adam", learning_rate=1e-3, schedule="constant",
+                        grad_clip=None)
+  stacks = [shard(stack_batches([batches_np[(i + j) % len(batches_np)] for j in range(d)]), mesh)
+            for i in range(len(batches_np))]
+  state = replicate(init_state(model, tx, batches_np[0], key=jax.random.key(0)), mesh)
+  key = jax.random.key(1)
+  t0 = time.perf_counter()
+  state, loss = data_parallel_train_step(state, stacks[0], key, model=model, loss_config=lcfg,
+                                         tx=tx)
+  loss.block_until_ready()
+  compile_s = time.perf_counter() - t0
+  for i in range(warmup):
+    state, loss = data_parallel_train_step(state, stacks[i % len(stacks)], key, model=model,
+                                           loss_config=lcfg, tx=tx)
+  loss.block_until_ready()
+  t0 = time.perf_counter()
+  for i in range(steps):
+    state, loss = data_parallel_train_step(state, stacks[i % len(stacks)], key, model=model,
+                                           loss_config=lcfg, tx=tx)
+  jax.block_until_ready(state.params)
+  return (time.perf_counter() - t0) / steps, compile_s, d
+
+
 def bench_dense(graph_lists, n_max, steps, warmup):
   """The same model and loss in the dense per-graph formulation (jaxpick.models._dense)."""
   import functools
@@ -171,6 +205,8 @@ def main(argv=None):
   ap.add_argument("--batch-sizes", type=int, nargs="+", default=[32, 1024])
   ap.add_argument("--steps", type=int, default=None)
   ap.add_argument("--no-pyg", action="store_true")
+  ap.add_argument("--data-parallel", action="store_true",
+                  help="also time the data-parallel step over all devices (B graphs per device)")
   ap.add_argument("--torch-threads", type=int, default=None,
                   help="torch.set_num_threads for PyG (default: torch's own choice)")
   args = ap.parse_args(argv)
@@ -217,6 +253,10 @@ def main(argv=None):
            "jaxpick_graphs_per_s": bs / t_jax, "jaxpick_compile_s": compile_s,
            "dense_n_max": n_max, "dense_step_ms": t_dense * 1e3,
            "dense_graphs_per_s": bs / t_dense, "dense_compile_s": compile_dense}
+    if args.data_parallel:
+      t_dp, c_dp, n_dev = bench_data_parallel(padded, steps, warm)
+      row.update(dp_devices=n_dev, dp_step_ms=t_dp * 1e3, dp_graphs_per_s=n_dev * bs / t_dp,
+                 dp_compile_s=c_dp, dp_scaling_vs_single=(n_dev * bs / t_dp) / (bs / t_jax))
     if torch is not None:
       t_pyg = bench_pyg(lists, steps, warm, tdev)
       row.update(pyg_step_ms=t_pyg * 1e3, pyg_graphs_per_s=bs / t_pyg,
@@ -232,6 +272,12 @@ def main(argv=None):
           f"{r['dense_step_ms']:.2f} ({r['dense_graphs_per_s']:.0f}) | "
           f"{r.get('pyg_step_ms', nan):.2f} ({r.get('pyg_graphs_per_s', nan):.0f}) | "
           f"{r.get('speedup_vs_pyg', nan):.2f}x | {r.get('dense_speedup_vs_pyg', nan):.2f}x |")
+  if args.data_parallel:
+    print("\n| batch per device | devices | data-parallel ms/step | graphs/s | vs one device |")
+    print("|---:|---:|---:|---:|---:|")
+    for r in results:
+      print(f"| {r['batch']} | {r['dp_devices']} | {r['dp_step_ms']:.2f} | "
+            f"{r['dp_graphs_per_s']:.0f} | {r['dp_scaling_vs_single']:.2f}x |")
   meta = {"backend": jax.default_backend(), "devices": [str(d) for d in jax.devices()],
           "jax": jax.__version__, "graphs": source, "cpu_count": os.cpu_count(),
           "torch": None if torch is None else torch.__version__,
