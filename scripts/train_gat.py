@@ -10,6 +10,7 @@ Examples:
   python scripts/train_gat.py
   python scripts/train_gat.py --config configs/listwise.json --ensemble 1 --workdir runs/gat_pl
   python scripts/train_gat.py --set epochs=10 --set learning_rate=1e-3
+  python scripts/train_gat.py --sweep 0-24 --workdir runs/gat_sweep   # docs/gat.md tables
   python scripts/train_gat.py --data my_train.json --unripe my_unripe.json \\
       --val-data my_val.json --val-unripe my_unripe.json
 """
@@ -34,6 +35,9 @@ def main(argv=None):
   ap.add_argument("--ensemble", type=int, default=5, metavar="N",
                   help="train N models (seeds seed..seed+N-1, each in WORKDIR/model_k) and order "
                        "by their mean score (default 5; 1 = a single model in WORKDIR)")
+  ap.add_argument("--sweep", metavar="A-B",
+                  help="train single models for seeds A..B (into WORKDIR/seed_S) and report "
+                       "mean/sd over seeds and ensembles of 5 consecutive seeds (sweep.json)")
   ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                   help="override a config field (JSON value), repeatable")
   args = ap.parse_args(argv)
@@ -44,6 +48,17 @@ def main(argv=None):
     if flag:
       over.append(f"{key}={json.dumps(flag)}")
   config = load_config(args.config, over)
+  if args.sweep:
+    from jaxpick.train import seed_sweep
+    a, b = (int(x) for x in args.sweep.split("-"))
+    out = seed_sweep(config, args.workdir, range(a, b + 1))
+    for name in ("single", "pick_one", "ensemble"):
+      if out[name]:
+        print(name, {q: f"{v['mean']:.3f} +- {v['sd']:.3f}" for q, v in out[name].items()})
+    for k, v in out["baselines"].items():
+      print(k, {q: round(x, 3) for q, x in v.items() if not q.endswith("_sd")})
+    print(f"wrote {pathlib.Path(args.workdir) / 'sweep.json'}")
+    return 0
   if args.ensemble > 1:
     report = train_ensemble(config, args.workdir, args.ensemble)
   else:

@@ -8,14 +8,15 @@ from jaxpick.train._loop import (ensemble_scores, epoch_order, evaluate, member_
 from jaxpick.train._parallel import (data_parallel_train_step, make_mesh, replicate, shard,
                                      stacked_batches)
 from jaxpick.train._pick_one import pick_one_ranks
-from jaxpick.train._report import evaluate_checkpoint, format_report, restore_params
+from jaxpick.train._report import (evaluate_checkpoint, format_report, restore_params,
+                                   seed_sweep)
 from jaxpick.train._steps import (TrainState, create_optimizer, eval_step, init_state, predict,
                                   train_step)
 
 __all__ = [
     "CheckpointError", "RunCheckpoints", "TrainConfig", "TrainState", "baseline_metrics",
     "config_from_dict", "create_optimizer", "epoch_order", "eval_step", "evaluate",
-    "evaluate_checkpoint", "format_report", "train_ensemble", "ensemble_scores", "member_dirs", "restore_params", "data_parallel_train_step", "make_mesh",
+    "evaluate_checkpoint", "format_report", "seed_sweep", "train_ensemble", "ensemble_scores", "member_dirs", "restore_params", "data_parallel_train_step", "make_mesh",
     "replicate", "shard", "stacked_batches",
     "init_state", "load_config", "pick_one_ranks", "predict", "ranks_from_scores",
     "read_config", "scheduler_metrics", "split_holdout", "train_and_evaluate", "train_step",

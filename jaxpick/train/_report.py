@@ -123,3 +123,59 @@ def format_report(report: dict) -> str:
     lines.append(f"{name:<22}{m['first_pick_accuracy']:>11.3f}{m['precision']:>10.3f}"
                  f"{m['recall']:>8.3f}{m['diagonal']:>10.3f}{m['kendall_tau']:>13.3f}")
   return "\n".join(lines)
+
+
+def seed_sweep(config, workdir: str | os.PathLike, seeds, *, group: int = 5,
+               pick_one: bool = True) -> dict:
+  """Single models for many seeds, their mean/sd, and ensembles of consecutive groups.
+
+  Trains ``train_and_evaluate(config.replace(seed=s), workdir/seed_s)`` for every seed (resumable),
+  then on the val split: every model's metrics (and with ``pick_one`` its Pick-One metrics),
+  mean / sd / min / max over seeds, and the ensembles (mean score) of seeds
+  ``seeds[0:group]``, ``seeds[group:2*group]``, ... with their mean / sd. Writes
+  ``workdir/sweep.json``. This is how docs/gat.md's tables were produced.
+  """
+  import numpy as np
+  from jaxpick.train._evaluate import ranks_from_scores, scheduler_metrics
+  from jaxpick.train._loop import Data, ensemble_scores, evaluate, load_scenes, train_and_evaluate
+  from jaxpick.train._steps import predict
+  workdir = pathlib.Path(workdir)
+  seeds = list(seeds)
+  train = load_scenes(config.train_instances, config.train_unripe, "train")
+  val = load_scenes(config.val_instances, config.val_unripe, "val")
+  keys = ("first_pick_accuracy", "precision", "recall", "diagonal", "kendall_tau")
+  rows, params, baselines = [], [], None
+  for k, s in enumerate(seeds):
+    cfg = config.replace(seed=s, plots=False, baselines=(k == 0), progress=False)
+    r = train_and_evaluate(cfg, workdir / f"seed_{s}", train_scenes=train, val_scenes=val)
+    baselines = baselines or r.get("baselines")
+    params.append(r["params"])
+    rows.append({"seed": s, "best_epoch": r["best_epoch"], **{q: r["gat"][q] for q in keys}})
+  data = Data(config, train, val)
+  if pick_one:
+    for row, p in zip(rows, params):
+      m = evaluate(p, data.val, data.val_scenes, data.budget, config.replace(decode="pick_one"))
+      row["pick_one"] = {q: m[q] for q in keys}
+
+  def stats(ms):
+    out = {}
+    for q in keys:
+      v = np.array([m[q] for m in ms])
+      out[q] = {"mean": float(v.mean()), "sd": float(v.std(ddof=1)) if len(v) > 1 else 0.0,
+                "min": float(v.min()), "max": float(v.max())}
+    return out
+
+  ens = []
+  for g in range(len(seeds) // group):
+    idx = range(g * group, (g + 1) * group)
+    sc = ensemble_scores([params[i] for i in idx], data.val, data.budget, config)
+    m = scheduler_metrics(ranks_from_scores(sc, data.val_scenes), data.val_scenes)
+    ens.append({"seeds": [seeds[i] for i in idx], **{q: m[q] for q in keys}})
+  out = {"config": config.to_dict(), "seeds": seeds, "models": rows, "single": stats(rows),
+         "pick_one": stats([r["pick_one"] for r in rows]) if pick_one else None,
+         "ensembles": ens, "ensemble": stats(ens) if ens else None,
+         "baselines": {k: {q: v for q, v in b.items() if q != "correspondence"}
+                       for k, b in (baselines or {}).items()}}
+  workdir.mkdir(parents=True, exist_ok=True)
+  (workdir / "sweep.json").write_text(json.dumps(out, indent=1))
+  return out
