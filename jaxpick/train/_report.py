@@ -126,7 +126,7 @@ def format_report(report: dict) -> str:
 
 
 def seed_sweep(config, workdir: str | os.PathLike, seeds, *, group: int = 5,
-               pick_one: bool = True) -> dict:
+               pick_one: bool = True, train_scenes=None, val_scenes=None) -> dict:
   """Single models for many seeds, their mean/sd, and ensembles of consecutive groups.
 
   Trains ``train_and_evaluate(config.replace(seed=s), workdir/seed_s)`` for every seed (resumable),
@@ -141,8 +141,10 @@ def seed_sweep(config, workdir: str | os.PathLike, seeds, *, group: int = 5,
   from jaxpick.train._steps import predict
   workdir = pathlib.Path(workdir)
   seeds = list(seeds)
-  train = load_scenes(config.train_instances, config.train_unripe, "train")
-  val = load_scenes(config.val_instances, config.val_unripe, "val")
+  train = (load_scenes(config.train_instances, config.train_unripe, "train")
+           if train_scenes is None else list(train_scenes))
+  val = (load_scenes(config.val_instances, config.val_unripe, "val")
+         if val_scenes is None else list(val_scenes))
   keys = ("first_pick_accuracy", "precision", "recall", "diagonal", "kendall_tau")
   rows, params, baselines = [], [], None
   for k, s in enumerate(seeds):

@@ -8,7 +8,7 @@ import pytest
 
 from jaxpick.data import Scene
 from jaxpick.train import (CheckpointError, evaluate_checkpoint, format_report, load_config,
-                           restore_params, train_and_evaluate, train_ensemble)
+                           restore_params, seed_sweep, train_and_evaluate, train_ensemble)
 
 
 def _scene(rng, name):
@@ -105,6 +105,14 @@ def test_end_to_end_tiny_resume_checkpoints_and_eval(tmp_path):
   ee = evaluate_checkpoint(tmp_path / "ens", val, tmp_path / "eval3", plots=False, baselines=False)
   assert ee["gat"]["n_models"] == 2
   assert ee["first_pick_accuracy"] == pytest.approx(ens["gat"]["first_pick_accuracy"])
+  # 6. a seed sweep of 2 seeds, ensembles of 2: seed 0 is again the run above
+  sw = seed_sweep(quick, tmp_path / "sweep", [0, 1], group=2, train_scenes=train, val_scenes=val)
+  assert sw["models"][0]["first_pick_accuracy"] == rep["gat"]["first_pick_accuracy"]
+  assert sw["models"][1]["first_pick_accuracy"] == ens["members"][1]["first_pick_accuracy"]
+  assert sw["ensembles"][0]["first_pick_accuracy"] == pytest.approx(ens["gat"]["first_pick_accuracy"])
+  assert sw["pick_one"]["first_pick_accuracy"]["mean"] == pytest.approx(
+      sw["single"]["first_pick_accuracy"]["mean"])   # the first round is the same forward pass
+  assert (tmp_path / "sweep" / "sweep.json").exists()
 
 
 def test_config_overrides_and_errors(tmp_path):
