@@ -124,9 +124,11 @@ def fit_weight_distribution(weights: jax.Array, mask: jax.Array | None = None, *
   if shrinkage is None:
     # Schäfer & Strimmer (2005): Var(s_ij) = n / (n-1)^3 sum_k (w_kij - mean_k w_kij)^2 with
     # w_kij = xc_ki xc_kj.
-    wk = xc[:, :, None] * xc[:, None, :]  # (N, p, p)
-    wbar = wk.sum(0) / cnt
-    var_s = ((wk - wbar[None]) ** 2 * m[:, None, None]).sum(0) * cnt / jnp.maximum(cnt - 1, 1) ** 3
+    # sum_k (w_kij - wbar_ij)^2 = sum_k xc_ki^2 xc_kj^2 - n wbar_ij^2: one matmul, no
+    # (N, p, p) temporary (padded rows of xc are zero).
+    wbar = xc.T @ xc / cnt
+    x2 = xc * xc
+    var_s = (x2.T @ x2 - cnt * wbar * wbar) * cnt / jnp.maximum(cnt - 1, 1) ** 3
     off = 1 - keep
     den = (s * s * off).sum()
     alpha = jnp.where(den > 0, (var_s * off).sum() / jnp.where(den > 0, den, 1), 1.0)

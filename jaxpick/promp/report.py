@@ -70,17 +70,39 @@ def group_demos(cluster_id: np.ndarray, target_id: np.ndarray):
   return index, mask, [tuple(int(v) for v in k) for k in keys]
 
 
-def _logpdf(x, dist):
-  chol = jnp.linalg.cholesky(dist.cov)
-  z = jax.scipy.linalg.solve_triangular(chol, x - dist.mean, lower=True)
+def _logpdf_chol(x, mean, cov):
   k = x.shape[-1]
+  chol = jnp.linalg.cholesky(cov)
+  z = jax.scipy.linalg.solve_triangular(chol, x - mean, lower=True)
   return -0.5 * (jnp.sum(z * z) + 2 * jnp.sum(jnp.log(jnp.diagonal(chol)))
                  + k * math.log(2 * math.pi))
 
 
-@functools.partial(jax.jit, static_argnames=("num_dofs",))
-def _group_stats(w, mask, q_end, q_grid, *, num_dofs):
+def _step_marginals(dist, phi, obs_noise):
+  return trajectory_mean(dist, phi), trajectory_step_cov(dist, phi, obs_noise)
+
+
+def _traj_loglik(y, dist, phi, obs_noise):
+  """sum_t log N(y_t; Phi_t mu, Psi_t^T Sigma Psi_t + sigma_y^2 I): per-step joint marginals."""
+  m, c = _step_marginals(dist, phi, obs_noise)
+  return jnp.sum(jax.vmap(_logpdf_chol)(y, m, c))
+
+
+def _traj_kl(p, q, phi, obs_noise):
+  """sum_t KL of the per-step joint marginals (7-dim), with observation noise sigma_y^2."""
+  mp, cp = _step_marginals(p, phi, obs_noise)
+  mq, cq = _step_marginals(q, phi, obs_noise)
+  return jnp.sum(gaussian_kl(mp, cp, mq, cq))
+
+
+@functools.partial(jax.jit, static_argnames=("num_dofs", "obs_noise"))
+def _group_stats(w, mask, q_end, q_grid, *, num_dofs, obs_noise):
   """Per target: full/block fits, leave-one-out KL, held-out log-likelihood, conditioning.
+
+  Weight-space KLs are only meaningful in float64 (the weight covariances have condition
+  numbers ~1e11 with lambda = 1e-12; see docs/promp.md), so the report calls this with
+  float64 inputs under ``jax.enable_x64``. Trajectory-space quantities use the per-step joint
+  marginals with observation noise ``obs_noise`` (rad^2).
 
   Args:
     w: (G, N, D*B) weights; mask (G, N); q_end (G, N, D) final configurations;
@@ -94,6 +116,7 @@ def _group_stats(w, mask, q_end, q_grid, *, num_dofs):
     full = fit_weight_distribution(wg, mg, num_dofs=num_dofs)
     blk = fit_weight_distribution(wg, mg, num_dofs=num_dofs, block_diagonal=True)
     kl_cpl = gaussian_kl(full.mean, full.cov, blk.mean, blk.cov)
+    kl_cpl_t = _traj_kl(full, blk, phi, obs_noise)
 
     def leave(i):
       mi = mg & (jnp.arange(n) != i)
@@ -101,17 +124,39 @@ def _group_stats(w, mask, q_end, q_grid, *, num_dofs):
       lb = fit_weight_distribution(wg, mi, num_dofs=num_dofs, block_diagonal=True)
       kl_loo = gaussian_kl(lf.mean, lf.cov, full.mean, full.cov)
       kl_loo_b = gaussian_kl(lb.mean, lb.cov, blk.mean, blk.cov)
-      ll_f, ll_b = _logpdf(wg[i], lf), _logpdf(wg[i], lb)
+      kl_loo_t = _traj_kl(lf, full, phi, obs_noise)
+      ll_f = _traj_loglik(qg[i], lf, phi, obs_noise)
+      ll_b = _traj_loglik(qg[i], lb, phi, obs_noise)
       c = condition(lf, 1.0, qe[i], DEFAULT_COND_NOISE)
       end_err = jnp.max(jnp.abs(psi_end @ c.mean.reshape(num_dofs, -1).T - qe[i]))
       rmse_c = jnp.sqrt(jnp.mean((trajectory_mean(c, phi) - qg[i]) ** 2))
       rmse_u = jnp.sqrt(jnp.mean((trajectory_mean(lf, phi) - qg[i]) ** 2))
-      return kl_loo, kl_loo_b, ll_f, ll_b, end_err, rmse_c, rmse_u
+      return kl_loo, kl_loo_b, kl_loo_t, ll_f, ll_b, end_err, rmse_c, rmse_u
 
     per = jax.vmap(leave)(jnp.arange(n))
-    return full, blk, kl_cpl, per
+    return full, blk, (kl_cpl, kl_cpl_t), per
 
-  return jax.vmap(one_group)(w, mask, q_end, q_grid)
+  # lax.map (a scan over targets), not vmap: a vmap over targets of the nested leave-one-out
+  # vmap deadlocked XLA:CPU (jaxlib 0.10.2) for >= 2 targets; one target at a time is fine.
+  return jax.lax.map(lambda a: one_group(*a), (w, mask, q_end, q_grid))
+
+
+GROUP_CHUNK = 1
+
+
+def _chunked_group_stats(w, mask, q_end, q_grid, *, num_dofs, obs_noise, chunk=GROUP_CHUNK):
+  """:func:`_group_stats` over chunks of ``chunk`` targets (the last one padded), concatenated.
+
+  One compilation for all chunks. Chunking works around an XLA:CPU hang (jaxlib 0.10.2) seen
+  with this computation on 95 targets at once (30 at once ran fine); see docs/promp.md.
+  """
+  g = w.shape[0]
+  outs = []
+  for start in range(0, g, chunk):
+    idx = np.minimum(np.arange(start, start + chunk), g - 1)
+    outs.append(_group_stats(w[idx], mask[idx], q_end[idx], q_grid[idx], num_dofs=num_dofs,
+                             obs_noise=obs_noise))
+  return jax.tree.map(lambda *xs: jnp.concatenate(xs)[:g], *outs)
 
 
 @functools.partial(jax.jit, static_argnames=("num_samples",))
@@ -147,8 +192,8 @@ def _summary(x, mask=None):
 def demo_set_report(q: np.ndarray, lengths: np.ndarray, cluster_id: np.ndarray,
                     target_id: np.ndarray, *, key: jax.Array, num_samples: int = 64,
                     num_steps: int = 100, name: str = "demos", out_dir=None,
-                    targets: np.ndarray | None = None,
-                    validate_fn: Callable | None = None) -> dict:
+                    targets: np.ndarray | None = None, obs_noise: float = 1e-4,
+                    validate_fn: Callable | None = None, stats_x64: bool = False) -> dict:
   """Fits ProMPs per target on a demonstration set and evaluates them.
 
   Args:
@@ -161,7 +206,11 @@ def demo_set_report(q: np.ndarray, lengths: np.ndarray, cluster_id: np.ndarray,
     name: label used in plots.
     out_dir: where to write plots (None: no plots).
     targets: optional ``(M, 3)`` target positions (base frame), for validation.
+    obs_noise: sigma_y^2 (rad^2) of the trajectory-space log-likelihoods and KLs.
     validate_fn: optional hook ``(trajectories (K, T, 7), targets (K, 3)) -> success (K,)``.
+    stats_x64: compute the per-target statistics in float64 (weight-space KLs are then
+      free of the float32 jitter). Off by default: in this configuration jaxlib 0.10.2 on
+      CPU hung intermittently (see docs/promp.md).
 
   Returns:
     A JSON-serialisable dict.
@@ -192,8 +241,17 @@ def demo_set_report(q: np.ndarray, lengths: np.ndarray, cluster_id: np.ndarray,
   q_grid = q_grid_all[jnp.asarray(index)]
   mask_j = jnp.asarray(mask)
   t1 = time.perf_counter()
-  full, blk, kl_cpl, per = _group_stats(wg, mask_j, q_end, q_grid, num_dofs=d)
-  kl_loo, kl_loo_b, ll_f, ll_b, end_err, rmse_c, rmse_u = (np.asarray(x) for x in per)
+  with jax.enable_x64(stats_x64):
+    f64 = lambda x: jnp.asarray(np.asarray(x), jnp.float64 if stats_x64 else jnp.float32)
+    full, blk, (kl_cpl, kl_cpl_t), per = _chunked_group_stats(
+        f64(wg), mask_j, f64(q_end), f64(q_grid), num_dofs=d, obs_noise=float(obs_noise))
+    kl_loo, kl_loo_b, kl_loo_t, ll_f, ll_b, end_err, rmse_c, rmse_u = (np.asarray(x)
+                                                                       for x in per)
+    kl_cpl, kl_cpl_t = np.asarray(kl_cpl), np.asarray(kl_cpl_t)
+    full = jax.tree.map(lambda x: np.asarray(x, np.float32), full)
+    blk = jax.tree.map(lambda x: np.asarray(x, np.float32), blk)
+  full = jax.tree.map(jnp.asarray, full)
+  blk = jax.tree.map(jnp.asarray, blk)
   k_real, k_val = jax.random.split(key)
   realism = np.asarray(_sample_realism(full, blk, q_grid, mask_j, k_real,
                                        num_samples=num_samples))
@@ -207,11 +265,14 @@ def demo_set_report(q: np.ndarray, lengths: np.ndarray, cluster_id: np.ndarray,
       "num_demos": int(m), "num_targets": len(keys), "demos_per_target": _summary(mask.sum(1)),
       "length": _summary(lengths), "fit_seconds": t_fit, "stats_seconds": t_stats,
       "reconstruction_rmse_rad": _summary(rmse),
+      "obs_noise_rad2": float(obs_noise), "stats_dtype": "float64" if stats_x64 else "float32",
       "loo_kl_full": _summary(kl_loo, ok), "loo_kl_per_dof": _summary(kl_loo_b, ok),
+      "loo_kl_full_trajectory_steps": _summary(kl_loo_t, ok),
       "loo_kl_full_per_target_mean": [float(np.mean(kl_loo[g][ok[g]])) if ok[g].any()
                                       else None for g in range(len(keys))],
       "coupling": {
-          "kl_full_vs_per_dof": _summary(np.asarray(kl_cpl)),
+          "kl_full_vs_per_dof": _summary(kl_cpl),
+          "kl_full_vs_per_dof_trajectory_steps": _summary(kl_cpl_t),
           "heldout_loglik_full": _summary(ll_f, ok),
           "heldout_loglik_per_dof": _summary(ll_b, ok),
           "heldout_loglik_gain_full_minus_per_dof": _summary(ll_f - ll_b, ok),
@@ -391,8 +452,8 @@ def _plot_demo_set(out_dir, name, q_grid, mask, full, blk, ll_f, ll_b, ok, num_s
   phi = basis_matrix(num_steps)
   g = 0
   mean = np.asarray(trajectory_mean(jax.tree.map(lambda x: x[g], full), phi))
-  sd = np.sqrt(np.diagonal(np.asarray(trajectory_step_cov(jax.tree.map(lambda x: x[g], full),
-                                                          phi)), axis1=1, axis2=2))
+  sd = np.sqrt(np.maximum(np.diagonal(np.asarray(trajectory_step_cov(
+      jax.tree.map(lambda x: x[g], full), phi)), axis1=1, axis2=2), 0))
   z = np.linspace(0, 1, num_steps)
   fig, axes = plt.subplots(1, 7, figsize=(21, 3))
   qg = np.asarray(q_grid[g])[mask[g]]
@@ -411,13 +472,15 @@ def _plot_demo_set(out_dir, name, q_grid, mask, full, blk, ll_f, ll_b, ok, num_s
   plt.close(fig)
   fig, ax = plt.subplots(figsize=(5, 4))
   lf, lb = np.asarray(ll_f)[ok], np.asarray(ll_b)[ok]
+  fin = np.isfinite(lf) & np.isfinite(lb)
+  lf, lb = lf[fin], lb[fin]
   ax.scatter(lb, lf, s=6)
   lo, hi = np.percentile(np.concatenate([lf, lb]), [1, 99]) if lf.size else (0, 1)
   ax.plot([lo, hi], [lo, hi], "k--", lw=0.8)
   ax.set_xlim(lo, hi)
   ax.set_ylim(lo, hi)
-  ax.set_xlabel("held-out log-lik, per-DoF ProMP")
-  ax.set_ylabel("held-out log-lik, joint-coupled ProMP")
+  ax.set_xlabel("held-out log-lik (sum of per-step marginals), per-DoF")
+  ax.set_ylabel("held-out log-lik, joint-coupled")
   ax.set_title(f"{name}: joint coupling (leave-one-out)")
   fig.tight_layout()
   p2 = pathlib.Path(out_dir) / f"promp_{name}_coupling.png"

@@ -190,3 +190,24 @@ def test_unknown_target_and_missing_num_dofs_raise():
     promp.fit_weight_distribution(w, target="identity", num_dofs=2)
   with pytest.raises(ValueError, match="num_dofs"):
     promp.fit_weight_distribution(w)
+
+
+@pytest.mark.parametrize("target", ["diagonal", "per_dof"])
+def test_shrinkage_intensity_matches_explicit_schafer_strimmer(target):
+  rng = np.random.default_rng(8)
+  n = 40
+  w = rng.normal(size=(n, 3, 8)) * np.linspace(0.5, 2, 8)
+  w[:, 1] += 0.8 * w[:, 0]  # cross-DoF correlation, so that alpha < 1
+  x = w.reshape(n, -1)
+  xc = x - x.mean(0)
+  s = xc.T @ xc / (n - 1)
+  wk = xc[:, :, None] * xc[:, None, :]
+  var = ((wk - wk.mean(0)) ** 2).sum(0) * n / (n - 1) ** 3
+  keep = np.eye(24) if target == "diagonal" else np.kron(np.eye(3), np.ones((8, 8)))
+  off = 1 - keep
+  alpha = np.clip((var * off).sum() / (s * s * off).sum(), 0, 1)
+  ref = (1 - alpha) * s + alpha * s * keep
+  with jax.enable_x64(True):
+    got = promp.fit_weight_distribution(jnp.asarray(w), target=target, jitter=0.0)
+  np.testing.assert_allclose(got.cov, ref, rtol=1e-10, atol=1e-12)
+  assert 0 < alpha < 1
