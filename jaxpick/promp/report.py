@@ -193,7 +193,7 @@ def demo_set_report(q: np.ndarray, lengths: np.ndarray, cluster_id: np.ndarray,
                     target_id: np.ndarray, *, key: jax.Array, num_samples: int = 64,
                     num_steps: int = 100, name: str = "demos", out_dir=None,
                     targets: np.ndarray | None = None, obs_noise: float = 1e-4,
-                    validate_fn: Callable | None = None, stats_x64: bool = False) -> dict:
+                    validate_fn: Callable | None = None, stats_x64: bool = True) -> dict:
   """Fits ProMPs per target on a demonstration set and evaluates them.
 
   Args:
@@ -301,8 +301,19 @@ def demo_set_report(q: np.ndarray, lengths: np.ndarray, cluster_id: np.ndarray,
   return rep
 
 
+VALIDATE_STEPS = 200  # 6.7 s at 30 Hz, inside the demonstrations' 150-300 steps
+VALIDATE_SAMPLES = 8
+
+
 def _validate(full, index, targets, validate_fn, key, num_samples, num_steps):
-  """Samples trajectories per target, validates them, picks the best sample per target."""
+  """Samples trajectories per target, validates them, picks the best sample per target.
+
+  Trajectories are evaluated on ``VALIDATE_STEPS`` control steps (30 Hz) and validated
+  without a plant scene (arm, floor and self-collision only).
+  """
+  del num_steps
+  num_samples = min(num_samples, VALIDATE_SAMPLES)
+  num_steps = VALIDATE_STEPS
   phi = basis_matrix(num_steps)
   keys = jax.random.split(key, index.shape[0])
   ys = jax.vmap(lambda f, k: sample_trajectories(f, phi, num_samples, key=k))(full, keys)
@@ -313,6 +324,8 @@ def _validate(full, index, targets, validate_fn, key, num_samples, num_steps):
                    jnp.float32)
   out = validate_fn(trajs.reshape(g * s, num_steps, -1), tg)
   score = None
+  if hasattr(out, "success"):
+    out = {k: getattr(out, k) for k in ("success", "score") if hasattr(out, k)}
   if isinstance(out, dict):
     succ = np.asarray(out["success"]).reshape(g, s)
     if "score" in out:
