@@ -571,7 +571,7 @@ def promp_report(data_dir=None, demos=None, out_dir="runs/promp", *, seed: int =
     rep["sim_demos"] = demo_set_report(
         dd["q"], dd["length"], dd["cluster_id"], dd["target_id"],
         key=jax.random.fold_in(root, 4), num_samples=num_samples, name="sim_demos",
-        out_dir=out_dir, targets=dd["target_pos"], validate_fn=validate_fn)
+        out_dir=out_dir, targets=dd.get("goal_pos", dd["target_pos"]), validate_fn=validate_fn)
     rep["sim_demos"]["path"] = str(demos)
   rep["validation_hook"] = ("jaxpick.sim.validate" if validate_fn is default_validate_fn()
                             and validate_fn is not None else

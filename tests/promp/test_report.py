@@ -1,0 +1,54 @@
+"""Tests of the ProMP evaluation report on small synthetic demonstration sets."""
+
+import json
+
+import jax
+import numpy as np
+import pytest
+
+from jaxpick.promp import report
+from tests.promp.helpers import synthetic_demos
+
+
+def test_group_demos_pairs_cluster_and_target():
+  cid = np.array([0, 0, 1, 1, 0])
+  tid = np.array([3, 3, 3, 5, 3])
+  index, mask, keys = report.group_demos(cid, tid)
+  assert keys == [(0, 3), (1, 3), (1, 5)]
+  assert mask.sum(1).tolist() == [3, 1, 1]
+  assert sorted(index[0][mask[0]].tolist()) == [0, 1, 4]
+
+
+def test_demo_set_report_small(tmp_path, key):
+  rng = np.random.default_rng(0)
+  q, lengths, _ = synthetic_demos(rng, 12, t_min=40, t_max=60, noise=1e-3,
+                                  weight_scale=0.05)
+  q = q.astype(np.float32)
+  tid = np.repeat(np.arange(2), 6).astype(np.int32)
+  calls = []
+
+  def validate_fn(trajs, targets):
+    calls.append((trajs.shape, targets.shape))
+    return np.arange(trajs.shape[0]) % 3 == 0
+
+  rep = report.demo_set_report(q, lengths, np.zeros_like(tid), tid, key=key, num_samples=4,
+                               num_steps=50, out_dir=tmp_path, targets=np.zeros((12, 3)),
+                               validate_fn=validate_fn)
+  json.dumps(rep)
+  assert rep["num_targets"] == 2 and rep["num_demos"] == 12
+  assert rep["reconstruction_rmse_rad"]["max"] < 3e-3  # noise 1e-3 rad
+  assert rep["loo_kl_full"]["n"] == 12 and rep["loo_kl_full"]["min"] > 0
+  assert rep["conditioning"]["final_config_error_max_rad"]["max"] < 1e-2
+  assert rep["conditioning"]["heldout_rmse_conditioned_rad"]["n"] == 12
+  assert calls and calls[0][0][0] == 2 * 5  # mean + 4 samples per target
+  assert 0 < rep["validation"]["success_rate_samples"] < 1
+  for p in rep["plots"]:
+    assert (tmp_path / p.split("/")[-1]).is_file()
+
+
+@pytest.mark.slow
+def test_eval_script_end_to_end(tmp_path):
+  from scripts.eval_promp import main
+  rep = main(["--out", str(tmp_path), "--no-validate"])
+  assert rep["lab_joint_space"]["num_corrupt"] == 5
+  assert (tmp_path / "report.json").is_file()
