@@ -147,20 +147,28 @@ def main(argv=None):
   iq = jnp.asarray(rng.integers(0, pool, n_kl))
   chunk = min(n_kl, 10_000)
 
+  # Chunks of 10k pairs from a host loop: a lax.map over chunks with batched Cholesky hung
+  # on XLA:CPU (jaxlib 0.10.2) here, see docs/promp.md.
   @jax.jit
+  def kl_chunk(means, covs, p, qq):
+    return promp.gaussian_kl(means[p], covs[p], means[qq], covs[qq])
+
   def kl_all(means, covs, ip, iq):
-    def body(idx):
-      p, qq = idx
-      return promp.gaussian_kl(means[p], covs[p], means[qq], covs[qq])
-    return jax.lax.map(body, (ip.reshape(-1, chunk), iq.reshape(-1, chunk))).reshape(-1)
+    return jnp.concatenate([kl_chunk(means, covs, ip[s:s + chunk], iq[s:s + chunk])
+                            for s in range(0, n_kl, chunk)])
 
   @jax.jit
+  def pool_chol(covs):
+    return jnp.linalg.cholesky(covs)
+
+  @jax.jit
+  def kl_chol_chunk(means, chol, p, qq):
+    return promp.gaussian_kl_cholesky(means[p], chol[p], means[qq], chol[qq])
+
   def kl_chol_pool(means, covs, ip, iq):
-    chol = jnp.linalg.cholesky(covs)  # factor each pool member once
-    def body(idx):
-      p, qq = idx
-      return promp.gaussian_kl_cholesky(means[p], chol[p], means[qq], chol[qq])
-    return jax.lax.map(body, (ip.reshape(-1, chunk), iq.reshape(-1, chunk))).reshape(-1)
+    chol = pool_chol(covs)  # factor each pool member once
+    return jnp.concatenate([kl_chol_chunk(means, chol, ip[s:s + chunk], iq[s:s + chunk])
+                            for s in range(0, n_kl, chunk)])
 
   var = jnp.diagonal(covs, axis1=1, axis2=2)
   kl_diag = jax.jit(lambda m, v, ip, iq: promp.gaussian_kl_diag(m[ip], v[ip], m[iq], v[iq]))
