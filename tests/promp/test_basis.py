@@ -70,3 +70,13 @@ def test_jit_and_float64():
 def test_config_rejects_bad_values(kw):
   with pytest.raises(ValueError):
     promp.BasisConfig(**kw)
+
+
+def test_public_import_surface():
+  import jaxpick
+  for name in promp.__all__:
+    assert hasattr(jaxpick.promp, name), name
+  for name in ("basis_matrix", "fit_weights", "gaussian_kl", "gaussian_kl_cholesky",
+               "gaussian_kl_diag", "fit_weight_distribution", "sample_trajectories",
+               "compress_covariance", "condition", "load_lab_promps", "write_lab_promp"):
+    assert name in promp.__all__
