@@ -521,7 +521,8 @@ def promp_report(data_dir=None, demos=None, out_dir="runs/promp", *, seed: int =
   """Runs the ProMP evaluation and writes ``report.json`` and PNG plots to ``out_dir``.
 
   Args:
-    data_dir: the ``franka_rtp_promp`` folder (default: the bundled data).
+    data_dir: the ``franka_rtp_promp`` folder (default: the bundled data; ``False``, or the
+      bundled data absent, skips the lab-file part and says so).
     demos: path of a demonstration ``.npz`` (``jaxpick.sim.load_demos`` format); default
       ``runs/demos/demos.npz`` when it exists, else none.
     out_dir: output folder.
@@ -542,16 +543,21 @@ def promp_report(data_dir=None, demos=None, out_dir="runs/promp", *, seed: int =
     validate_fn = default_validate_fn()
   if data_dir is None:
     from jaxpick._paths import data_path
-    data_dir = data_path("franka_rtp_promp")
-  data_dir = pathlib.Path(data_dir)
+    data_dir = data_path("franka_rtp_promp", required=False)
+    if data_dir is None:
+      print("jaxpick: the research group's ProMP files (franka_rtp_promp) were not found; "
+            "the lab-file part of the ProMP report is skipped.")
   rep = {"backend": jax.default_backend(), "device": str(jax.devices()[0])}
   t0 = time.perf_counter()
-  lab, records = lab_files_report(data_dir / "joint_space", key=jax.random.fold_in(root, 0),
-                                  out_dir=out_dir)
-  rep["lab_joint_space"] = lab
-  if (data_dir / "task_space").is_dir():
-    rep["lab_task_space"], _ = lab_files_report(data_dir / "task_space", space="task",
-                                                key=jax.random.fold_in(root, 1))
+  records = []
+  if data_dir is not False and data_dir is not None:
+    data_dir = pathlib.Path(data_dir)
+    lab, records = lab_files_report(data_dir / "joint_space", key=jax.random.fold_in(root, 0),
+                                    out_dir=out_dir)
+    rep["lab_joint_space"] = lab
+    if (data_dir / "task_space").is_dir():
+      rep["lab_task_space"], _ = lab_files_report(data_dir / "task_space", space="task",
+                                                  key=jax.random.fold_in(root, 1))
   if lab_pseudo and records:
     q, n, cid, tid = lab_pseudo_demos(records, key=jax.random.fold_in(root, 2))
     targets = None
@@ -579,6 +585,45 @@ def promp_report(data_dir=None, demos=None, out_dir="runs/promp", *, seed: int =
   rep["seconds"] = time.perf_counter() - t0
   (out_dir / "report.json").write_text(json.dumps(rep, indent=1, default=_json_default))
   return rep
+
+
+def format_promp_report(rep: dict) -> str:
+  """A readable summary of a :func:`promp_report` result (what ``scripts/eval_promp.py`` prints)."""
+  lines = [f"backend {rep['backend']} ({rep['device']}), {rep['seconds']:.1f} s"]
+  if "lab_joint_space" not in rep:
+    lines.append("lab joint-space files: not found (skipped)")
+  else:
+    lab = rep["lab_joint_space"]
+    lines.append(f"lab joint-space files: {lab['num_sound']} sound, {lab['num_corrupt']} corrupt "
+          f"{sorted(lab['corrupt'], key=int)}")
+    for k in ("start_pose", "end_pose"):
+      lines.append(f"  {k} mean: " + " ".join(f"{v:+.2f}" for v in lab[k]["mean"]))
+    lines.append(f"  samples inside the joint limits: {lab['fraction_samples_within_joint_limits']:.3f}"
+          f" (per joint {[round(v, 3) for v in lab['fraction_samples_within_joint_limits_per_joint']]})")
+  for part in ("lab_resampled", "sim_demos"):
+    if part not in rep:
+      continue
+    r = rep[part]
+    c, k = r["coupling"], r["conditioning"]
+    lines.append(f"{part}: {r['num_demos']} demos, {r['num_targets']} targets")
+    lines.append(f"  reconstruction RMSE mean {r['reconstruction_rmse_rad']['mean']:.2e} rad, "
+          f"max {r['reconstruction_rmse_rad']['max']:.2e}")
+    lines.append(f"  KL(LOO || full) weight space median {r['loo_kl_full']['median']:.3f}, "
+          f"trajectory steps median {r['loo_kl_full_trajectory_steps']['median']:.3f}")
+    lines.append(f"  coupling: KL(full || per-DoF) median {c['kl_full_vs_per_dof']['median']:.3f}; "
+          f"held-out log-lik gain median {c['heldout_loglik_gain_full_minus_per_dof']['median']:.2f}"
+          f"; nearest-demo RMSE of samples full {c['sample_nearest_demo_rmse_full']['mean']:.4f}"
+          f" vs per-DoF {c['sample_nearest_demo_rmse_per_dof']['mean']:.4f} rad")
+    lines.append(f"  conditioning on the held-out final pose: end error max "
+          f"{k['final_config_error_max_rad']['max']:.2e} rad; held-out RMSE "
+          f"{k['heldout_rmse_conditioned_rad']['mean']:.4f} (conditioned) vs "
+          f"{k['heldout_rmse_unconditioned_rad']['mean']:.4f} rad")
+    if "validation" in r:
+      v = r["validation"]
+      lines.append(f"  validation: success of samples {v['success_rate_samples']:.3f}, mean "
+            f"trajectory {v['success_rate_mean_trajectory']:.3f}")
+  lines.append(f"validation hook: {rep['validation_hook']}")
+  return "\n".join(lines)
 
 
 def _json_default(o):
