@@ -3,6 +3,7 @@ PY ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+TORCH_STAMP := $(VENV)/.torch
 
 .PHONY: demo test test-all install clean
 
@@ -14,13 +15,20 @@ $(STAMP): pyproject.toml
 
 install: $(STAMP)
 
+# Optional: torch + torch_geometric make the PyG parity test against the source's released
+# checkpoints run (it skips, saying so, without them). A failed install is not an error.
+$(TORCH_STAMP): $(STAMP)
+	$(BIN)/python -m pip install -q "torch==2.13.0" "torch-geometric>=2.5" \
+	  || echo "jaxpick: torch / torch_geometric not installed: the PyG parity test will skip"
+	touch $(TORCH_STAMP)
+
 demo: $(STAMP)
 	$(BIN)/python scripts/main_job.py
 
-test: $(STAMP)
+test: $(STAMP) $(TORCH_STAMP)
 	$(BIN)/python -m pytest -q -n 2
 
-test-all: $(STAMP)
+test-all: $(STAMP) $(TORCH_STAMP)
 	$(BIN)/python -m pytest -q -n 2 -m "not gpu"
 
 clean:
