@@ -36,7 +36,11 @@ def default_jitter(dtype) -> float:
 def _chol(cov, jitter):
   k = cov.shape[-1]
   cov = 0.5 * (cov + cov.T)
-  scale = jnp.maximum(jnp.trace(cov) / k, jnp.finfo(cov.dtype).tiny)
+  # Relative to trace(S) >= lambda_max (not to the mean diagonal): Cholesky is backward stable
+  # only when lambda_min exceeds about k eps lambda_max, and the ProMP weight covariances put
+  # nearly all of their trace in one direction (float32 Cholesky of a 10-demo, 56-dim fit
+  # failed with the mean-diagonal scale).
+  scale = jnp.maximum(jnp.trace(cov), jnp.finfo(cov.dtype).tiny)
   return jnp.linalg.cholesky(cov + jnp.asarray(jitter, cov.dtype) * scale
                              * jnp.eye(k, dtype=cov.dtype))
 
@@ -102,7 +106,7 @@ def gaussian_kl(mean_p: jax.Array, cov_p: jax.Array, mean_q: jax.Array, cov_q: j
   0.5 [ tr(Sq^-1 Sp) + (mq - mp)^T Sq^-1 (mq - mp) - k + ln(|Sq| / |Sp|) ],
 
   evaluated from Cholesky factors (no inverses). Both covariances are symmetrised and loaded
-  with ``jitter * mean(diag S) * I`` before factorisation (default
+  with ``jitter * trace(S) * I`` before factorisation (default
   :func:`default_jitter`: 10 eps of the dtype), so the result is finite for ill-conditioned
   and even singular input; it is then the KL of the slightly regularised Gaussians.
 

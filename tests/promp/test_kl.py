@@ -161,3 +161,16 @@ def test_dimension_mismatch_raises():
     promp.gaussian_kl(jnp.zeros(3), jnp.eye(4), jnp.zeros(3), jnp.eye(3))
   with pytest.raises(ValueError):
     promp.gaussian_kl_diag(jnp.zeros(3), jnp.ones(2), jnp.zeros(3), jnp.ones(3))
+
+
+def test_kl_is_finite_and_zero_for_a_float32_fit_of_ten_demos():
+  # A 56-dim covariance of 10 demos (rank-deficient, nearly all trace in one direction):
+  # float32 Cholesky failed when the jitter was relative to the mean diagonal (NaN KL).
+  t = np.linspace(0, 1, 100, dtype=np.float32)[:, None]
+  demos = np.stack([np.sin(t * np.arange(1, 8) + 0.05 * k) for k in range(10)])
+  d = promp.fit_weight_distribution(promp.fit_weights(demos))
+  assert d.cov.dtype == np.float32
+  kl_pp = promp.gaussian_kl(d.mean, d.cov, d.mean, d.cov)
+  assert np.isfinite(kl_pp) and abs(float(kl_pp)) < 1e-3
+  shifted = d.mean + 0.1
+  assert float(promp.gaussian_kl(d.mean, d.cov, shifted, d.cov)) > 0.0
