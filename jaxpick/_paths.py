@@ -19,7 +19,7 @@ def _candidates() -> list[pathlib.Path]:
     out.append(pathlib.Path(os.environ[ENV_VAR]).expanduser())
   out.append(PROJECT_ROOT.parent / "shared" / "data")
   out.append(pathlib.Path.cwd().parent / "shared" / "data")
-  return out
+  return list(dict.fromkeys(p.resolve() for p in out))  # drop repeats, keep the order
 
 
 def data_root(required: bool = True) -> pathlib.Path | None:

@@ -70,10 +70,23 @@ def run_promp(out: pathlib.Path) -> dict:
   from jaxpick import sim
   from jaxpick.promp.report import format_promp_report, promp_report
   demos_path = out / "demos" / "demos.npz"
-  if not demos_path.exists():
-    print(f"writing the simulated demonstration set to {demos_path} ...", flush=True)
-    sim.save_demos(demos_path, sim.make_demos(key=jax.random.key(0)))
-  rep = promp_report(demos=demos_path, out_dir=out / "promp")
+  try:
+    sim.model_path()
+  except sim.ModelNotFoundError as e:
+    print(f"jaxpick: {e}\nThe simulated demonstrations and the validation need the Panda model: "
+          "they are skipped.")
+    demos_path, validate = None, None
+  else:
+    validate = "auto"
+    if not demos_path.exists():
+      print(f"writing the simulated demonstration set to {demos_path} ...", flush=True)
+      sim.save_demos(demos_path, sim.make_demos(key=jax.random.key(0)))
+  from jaxpick._paths import data_path
+  if demos_path is None and data_path("franka_rtp_promp", required=False) is None:
+    print("jaxpick: neither the lab ProMP files nor the Panda model were found: "
+          "the ProMP step has nothing to evaluate and is skipped.")
+    return {}
+  rep = promp_report(demos=demos_path, out_dir=out / "promp", validate_fn=validate)
   print(format_promp_report(rep))
   return rep
 
