@@ -26,14 +26,7 @@ import numpy as np
 
 from jaxpick import promp
 
-
-def best_of(fn, repeat):
-  ts = []
-  for _ in range(repeat):
-    t = time.perf_counter()
-    fn()
-    ts.append(time.perf_counter() - t)
-  return min(ts)
+from _timing import best_of
 
 
 def make_demos(rng, m, t_min=150, t_max=300, d=7):

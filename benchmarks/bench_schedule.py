@@ -19,16 +19,12 @@ import time
 import jax
 import numpy as np
 
+from _timing import best_of
+
 
 def _best(fn, repeat: int) -> float:
   """Best wall time of ``fn()`` over ``repeat`` runs (after one warm-up call)."""
-  fn()
-  ts = []
-  for _ in range(repeat):
-    t = time.perf_counter()
-    fn()
-    ts.append(time.perf_counter() - t)
-  return min(ts)
+  return best_of(fn, repeat, warmup=True)
 
 
 def numpy_min_max(scene) -> np.ndarray:
