@@ -3,9 +3,7 @@
 import numpy as np
 import pytest
 
-from jaxpick import promp
-
-sim = pytest.importorskip("jaxpick.sim")
+from jaxpick import promp, sim
 
 
 def test_joint_limits_agree_between_promp_and_the_panda_model():

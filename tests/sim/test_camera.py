@@ -8,11 +8,8 @@ import pytest
 from jaxpick import sim
 
 
-def test_camera_pose_matches_mujoco_camera():
-  try:
-    m = sim.load_model()
-  except sim.ModelNotFoundError as e:
-    pytest.skip(f"menagerie Panda not available: {e}")
+def test_camera_pose_matches_mujoco_camera(menagerie):
+  m = sim.load_model()
   d = mujoco.MjData(m)
   d.qpos[:] = sim.HOME_Q
   mujoco.mj_kinematics(m, d)

@@ -13,13 +13,10 @@ from jaxpick.sim import _collision as C
 
 
 @pytest.fixture(scope="module")
-def scene_model():
-  try:
-    sc = sim.make_cluster(1)
-    xml = sim.scene_xml(sc)
-    return sc, xml, sim.load_model(xml)
-  except sim.ModelNotFoundError as e:
-    pytest.skip(f"menagerie Panda not available: {e}")
+def scene_model(menagerie):
+  sc = sim.make_cluster(1)
+  xml = sim.scene_xml(sc)
+  return sc, xml, sim.load_model(xml)
 
 
 def _brute(p0, p1, q0, q1, n=401):

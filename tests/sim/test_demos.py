@@ -11,11 +11,7 @@ from jaxpick.data.scene import DatasetError
 
 
 @pytest.fixture(scope="module")
-def demos():
-  try:
-    sim.menagerie_path()
-  except sim.ModelNotFoundError as e:
-    pytest.skip(f"menagerie Panda not available: {e}")
+def demos(menagerie):
   return sim.make_demos(key=jax.random.key(0), n_per_target=2, n_berries=2, t_min=20, t_max=40)
 
 

@@ -11,11 +11,8 @@ from jaxpick.sim import _kinematics as K
 
 
 @pytest.fixture(scope="module")
-def cmodel():
-  try:
-    return mujoco.MjModel.from_xml_path(str(sim.model_path()))
-  except sim.ModelNotFoundError as e:
-    pytest.skip(f"menagerie Panda not available: {e}")
+def cmodel(menagerie):
+  return mujoco.MjModel.from_xml_path(str(sim.model_path()))
 
 
 def _c_fk(m, qs):

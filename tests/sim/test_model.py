@@ -10,14 +10,6 @@ from jaxpick import sim
 from jaxpick.sim import _model
 
 
-@pytest.fixture(scope="module")
-def menagerie():
-  try:
-    return sim.menagerie_path()
-  except sim.ModelNotFoundError as e:
-    pytest.skip(f"menagerie Panda not available: {e}")
-
-
 def test_search_explicit_env_and_error(menagerie, tmp_path, monkeypatch):
   assert sim.menagerie_path(menagerie) == menagerie
   assert sim.menagerie_path(menagerie.parent) == menagerie  # a menagerie root works too

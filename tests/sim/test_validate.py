@@ -28,11 +28,7 @@ def _min_jerk_path(q0, q1, t=T):
 
 
 @pytest.fixture(scope="module")
-def batch():
-  try:
-    sim.menagerie_path()
-  except sim.ModelNotFoundError as e:
-    pytest.skip(f"menagerie Panda not available: {e}")
+def batch(menagerie):
   home = sim.HOME_Q
   reach = _demos.REACH_POSTURE
   small = home + np.array([0.05, 0.05, 0.0, 0.05, 0.0, -0.05, 0.05])
