@@ -22,7 +22,7 @@ import jax.numpy as jnp
 import jraph
 import numpy as np
 
-from jaxpick.models._gat import _glorot, _Kernel, leaky_head
+from jaxpick.models._gat import _glorot, _Kernel, scheduler_output
 
 Array = jax.Array
 
@@ -163,9 +163,4 @@ class DenseGATScheduler(nn.Module):
     d = self.num_classes if self.head == "order_class" else 1
     x = DenseGATConv(d, concat=False, name=f"conv{self.num_layers}", **kw)(
         x, g.adj, edges, g.mask, deterministic=deterministic)
-    x = nn.Dense(d, use_bias=False, name="linear")(x)
-    if self.residual:
-      x = x + nn.Dense(d, name="skip")(g.x)
-    if self.head == "easiness":
-      x = leaky_head(x, self.head_alpha, self.head_beta)
-    return x
+    return scheduler_output(self, x, g.x)

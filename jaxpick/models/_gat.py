@@ -283,12 +283,21 @@ class GATScheduler(nn.Module):
     d = self.out_dim()
     x = GATConv(d, concat=False, name=f"conv{self.num_layers}", **kw)(
         x, graph.senders, graph.receivers, edges, emask, deterministic=deterministic)
-    x = nn.Dense(d, use_bias=False, name="linear")(x)
-    if self.residual:
-      x = x + nn.Dense(d, name="skip")(x0)
-    if self.head == "easiness":
-      x = leaky_head(x, self.head_alpha, self.head_beta)
-    return x
+    return scheduler_output(self, x, x0)
+
+
+def scheduler_output(module: nn.Module, x: Array, x0: Array) -> Array:
+  """The scheduler's tail after its last GAT layer: ``linear`` (no bias), the optional
+  residual ``skip`` Dense of the input features ``x0``, and :func:`leaky_head` for the
+  easiness head. Called from inside a compact ``__call__`` (the submodules belong to
+  ``module``), so :class:`GATScheduler` and the dense variant share parameter names."""
+  d = x.shape[-1]
+  x = nn.Dense(d, use_bias=False, name="linear")(x)
+  if module.residual:
+    x = x + nn.Dense(d, name="skip")(x0)
+  if module.head == "easiness":
+    x = leaky_head(x, module.head_alpha, module.head_beta)
+  return x
 
 
 def make_apply_fn(model: GATScheduler) -> Callable:

@@ -550,7 +550,7 @@ def promp_report(data_dir=None, demos=None, out_dir="runs/promp", *, seed: int =
   rep = {"backend": jax.default_backend(), "device": str(jax.devices()[0])}
   t0 = time.perf_counter()
   records = []
-  if data_dir is not False and data_dir is not None:
+  if data_dir:  # None (not found) or False: skip the lab files
     data_dir = pathlib.Path(data_dir)
     lab, records = lab_files_report(data_dir / "joint_space", key=jax.random.fold_in(root, 0),
                                     out_dir=out_dir)
