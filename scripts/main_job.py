@@ -138,6 +138,10 @@ def main(argv=None) -> int:
       if "validation" in rep.get(part, {}):
         summary["promp"][f"{part}_validated_success_mean_trajectory"] = round(
             rep[part]["validation"]["success_rate_mean_trajectory"], 3)
+        gc = rep[part]["validation"].get("goal_conditioned")
+        if gc is not None:
+          summary["promp"][f"{part}_validated_success_goal_conditioned_samples"] = round(
+              gc["success_rate_samples"], 3)
 
   summary["seconds"] = round(time.perf_counter() - t_start, 1)
   (out / "main_job.json").write_text(json.dumps(summary, indent=2))

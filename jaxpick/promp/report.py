@@ -193,7 +193,8 @@ def demo_set_report(q: np.ndarray, lengths: np.ndarray, cluster_id: np.ndarray,
                     target_id: np.ndarray, *, key: jax.Array, num_samples: int = 64,
                     num_steps: int = 100, name: str = "demos", out_dir=None,
                     targets: np.ndarray | None = None, obs_noise: float = 1e-4,
-                    validate_fn: Callable | None = None, stats_x64: bool = True) -> dict:
+                    validate_fn: Callable | None = None, goal_config_fn: Callable | None = None,
+                    stats_x64: bool = True) -> dict:
   """Fits ProMPs per target on a demonstration set and evaluates them.
 
   Args:
@@ -208,6 +209,9 @@ def demo_set_report(q: np.ndarray, lengths: np.ndarray, cluster_id: np.ndarray,
     targets: optional ``(M, 3)`` target positions (base frame), for validation.
     obs_noise: sigma_y^2 (rad^2) of the trajectory-space log-likelihoods and KLs.
     validate_fn: optional hook ``(trajectories (K, T, 7), targets (K, 3)) -> success (K,)``.
+    goal_config_fn: optional hook ``(targets (G, 3), q_near (G, 7)) -> (q_goal (G, 7),
+      residual (G,))`` (``jaxpick.sim.goal_configuration``); with it, goal-conditioned samples
+      are validated too.
     stats_x64: compute the per-target statistics in float64 (weight-space KLs are then
       free of the float32 jitter). Off by default: in this configuration jaxlib 0.10.2 on
       CPU hung intermittently (see docs/promp.md).
@@ -248,6 +252,7 @@ def demo_set_report(q: np.ndarray, lengths: np.ndarray, cluster_id: np.ndarray,
     kl_loo, kl_loo_b, kl_loo_t, ll_f, ll_b, end_err, rmse_c, rmse_u = (np.asarray(x)
                                                                        for x in per)
     kl_cpl, kl_cpl_t = np.asarray(kl_cpl), np.asarray(kl_cpl_t)
+    full_np = jax.tree.map(np.asarray, full)  # float64 (stats_x64) for the conditioning
     full = jax.tree.map(lambda x: np.asarray(x, np.float32), full)
     blk = jax.tree.map(lambda x: np.asarray(x, np.float32), blk)
   full = jax.tree.map(jnp.asarray, full)
@@ -294,7 +299,7 @@ def demo_set_report(q: np.ndarray, lengths: np.ndarray, cluster_id: np.ndarray,
   }
   if validate_fn is not None and targets is not None:
     rep["validation"] = _validate(full, index, np.asarray(targets), validate_fn, k_val,
-                                  num_samples, num_steps)
+                                  num_samples, num_steps, goal_config_fn, full_np)
   if out_dir is not None:
     rep["plots"] = _plot_demo_set(out_dir, name, q_grid, mask, full, blk, ll_f, ll_b, ok,
                                   num_steps)
@@ -303,43 +308,109 @@ def demo_set_report(q: np.ndarray, lengths: np.ndarray, cluster_id: np.ndarray,
 
 VALIDATE_STEPS = 200  # 6.7 s at 30 Hz, inside the demonstrations' 150-300 steps
 VALIDATE_SAMPLES = 8
+START_MARGIN = 2e-3  # rad: the conditioned start is kept this far inside the joint limits
 
 
-def _validate(full, index, targets, validate_fn, key, num_samples, num_steps):
+@functools.partial(jax.jit, static_argnames=("num_samples",))
+def _conditioned_samples(dist, q_goal, q_start, phi, key, *, num_samples):
+  """Samples of one target's ProMP conditioned on ``q_start`` at phase 0 and ``q_goal`` at 1."""
+  c = condition(condition(dist, 1.0, q_goal, DEFAULT_COND_NOISE), 0.0, q_start,
+                DEFAULT_COND_NOISE)
+  return sample_trajectories(c, phi, num_samples, key=key), trajectory_mean(c, phi)
+
+
+def _outcome(out, shape):
+  """``(success, score)`` arrays of ``shape`` from a validate hook's result."""
+  score = None
+  if hasattr(out, "success"):
+    out = {k: getattr(out, k) for k in ("success", "score") if hasattr(out, k)}
+  if isinstance(out, dict):
+    succ = np.asarray(out["success"]).reshape(shape)
+    if "score" in out:
+      score = np.asarray(out["score"], np.float64).reshape(shape)
+  else:
+    succ = np.asarray(out).reshape(shape)
+  return succ, succ.astype(np.float64) if score is None else score
+
+
+def _validate(full, index, targets, validate_fn, key, num_samples, num_steps,
+              goal_config_fn=None, full_cond=None):
   """Samples trajectories per target, validates them, picks the best sample per target.
 
   Trajectories are evaluated on ``VALIDATE_STEPS`` control steps (30 Hz) and validated
-  without a plant scene (arm, floor and self-collision only).
+  without a plant scene (arm, floor and self-collision only). Two kinds of samples:
+
+  * *unconditioned*: straight from each target's ProMP (what the demonstrations spread is);
+  * *goal-conditioned* (when ``goal_config_fn`` is given): the ProMP conditioned on the goal
+    configuration ``goal_config_fn(target, final configuration of the mean)`` at phase 1 and on
+    the mean's start, clipped ``START_MARGIN`` inside the joint limits (the robot's current
+    configuration), at phase 0, both with via-point variance ``DEFAULT_COND_NOISE``. This is
+    how a ProMP is used to reach a given berry; the best sample is picked among these.
+    ``full_cond`` (default ``full``) is the distribution conditioned, ideally the float64 fit:
+    a float32 copy of an ill-conditioned weight covariance is not positive semi-definite.
   """
   del num_steps
   num_samples = min(num_samples, VALIDATE_SAMPLES)
   num_steps = VALIDATE_STEPS
   phi = basis_matrix(num_steps)
-  keys = jax.random.split(key, index.shape[0])
+  k_un, k_c = jax.random.split(key)
+  keys = jax.random.split(k_un, index.shape[0])
   ys = jax.vmap(lambda f, k: sample_trajectories(f, phi, num_samples, key=k))(full, keys)
   means = jax.vmap(trajectory_mean, in_axes=(0, None))(full, phi)
   trajs = jnp.concatenate([means[:, None], ys], axis=1)  # sample 0 is the mean
   g, s = trajs.shape[:2]
-  tg = jnp.asarray(np.repeat(targets[index[:, 0]][:, None], s, axis=1).reshape(g * s, 3),
-                   jnp.float32)
-  out = validate_fn(trajs.reshape(g * s, num_steps, -1), tg)
-  score = None
-  if hasattr(out, "success"):
-    out = {k: getattr(out, k) for k in ("success", "score") if hasattr(out, k)}
-  if isinstance(out, dict):
-    succ = np.asarray(out["success"]).reshape(g, s)
-    if "score" in out:
-      score = np.asarray(out["score"], np.float64).reshape(g, s)
-  else:
-    succ = np.asarray(out).reshape(g, s)
-  if score is None:
-    score = succ.astype(np.float64)
-  best = np.argmax(score, axis=1)
-  return {"samples_per_target": int(s - 1), "success_rate_mean_trajectory": float(succ[:, 0].mean()),
-          "success_rate_samples": float(succ[:, 1:].mean()),
-          "success_rate_per_target": [float(x) for x in succ[:, 1:].mean(1)],
-          "targets_with_a_successful_sample": float(np.mean(succ.any(1))),
-          "best_sample_index": [int(x) for x in best]}
+  tg_g = np.asarray(targets[index[:, 0]], np.float32)
+  rep = {"samples_per_target": int(s - 1)}
+  if goal_config_fn is not None:
+    q_goal, resid = (np.asarray(x) for x in goal_config_fn(tg_g, np.asarray(means[:, -1])))
+    lo, hi = _io.PANDA_Q_MIN + START_MARGIN, _io.PANDA_Q_MAX - START_MARGIN
+    q_start = np.clip(np.asarray(means[:, 0]), lo, hi)
+    kc = jax.random.split(k_c, g)
+    cs, cm = [], []
+    # float64: the weight covariances have eigenvalues up to ~1e5-1e6 along directions that
+    # cancel in trajectory space, so float32 conditioning loses the via-point variance to
+    # round-off (indefinite innovations, NaN). One target at a time: batched Cholesky solves
+    # hung XLA:CPU (docs/promp.md).
+    with jax.enable_x64(True):
+      f64 = lambda x: jnp.asarray(np.asarray(x), jnp.float64)
+      phi64 = f64(phi)
+      src = full if full_cond is None else full_cond
+      for i in range(g):
+        y, mu = _conditioned_samples(jax.tree.map(lambda x: f64(x[i]), src), f64(q_goal[i]),
+                                     f64(q_start[i]), phi64, kc[i], num_samples=num_samples)
+        cs.append(np.asarray(y, np.float32))
+        cm.append(np.asarray(mu, np.float32))
+    cond = np.concatenate([np.stack(cm)[:, None], np.stack(cs)], axis=1)  # (G, 1 + S, T, D)
+    # A non-positive-definite innovation (float32 fits) gives NaN: count those samples as
+    # failures (validated in place of the unconditioned mean) rather than stop the report.
+    finite = np.isfinite(cond).all(axis=(2, 3))
+    cond = np.where(finite[..., None, None], cond, np.asarray(means)[:, None])
+    trajs = jnp.concatenate([trajs, jnp.asarray(cond)], axis=1)
+    rep["goal_conditioned_nonfinite"] = int((~finite).sum())
+    rep["goal_config_residual_m"] = _summary(resid)
+  k = trajs.shape[1]
+  tg = jnp.asarray(np.repeat(tg_g[:, None], k, axis=1).reshape(g * k, 3))
+  succ, score = _outcome(validate_fn(trajs.reshape(g * k, num_steps, -1), tg), (g, k))
+  un, un_score = succ[:, :s], score[:, :s]
+  rep.update({
+      "success_rate_mean_trajectory": float(un[:, 0].mean()),
+      "success_rate_samples": float(un[:, 1:].mean()),
+      "success_rate_per_target": [float(x) for x in un[:, 1:].mean(1)],
+      "targets_with_a_successful_sample": float(np.mean(un.any(1))),
+      "best_sample_index": [int(x) for x in np.argmax(un_score, axis=1)]})
+  if goal_config_fn is not None:
+    cd, cd_score = succ[:, s:] & finite, np.where(finite, score[:, s:], -np.inf)
+    rep["goal_conditioned"] = {
+        "noise_rad2": DEFAULT_COND_NOISE,
+        "success_rate_mean_trajectory": float(cd[:, 0].mean()),
+        "success_rate_samples": float(cd[:, 1:].mean()),
+        "success_rate_per_target": [float(x) for x in cd[:, 1:].mean(1)],
+        "targets_with_a_successful_sample": float(np.mean(cd[:, 1:].any(1))),
+        # Index into the conditioned samples (0 .. S-1) of the best one per target.
+        "best_sample_index": [int(x) for x in np.argmax(cd_score[:, 1:], axis=1)],
+        "best_sample_valid": [bool(cd[i, 1 + j]) for i, j in
+                              enumerate(np.argmax(cd_score[:, 1:], axis=1))]}
+  return rep
 
 
 # ----------------------------------------------------------------------------------------
@@ -515,22 +586,34 @@ def default_validate_fn():
   return getattr(sim, "validate", None)
 
 
+def default_goal_config_fn():
+  """``jaxpick.sim.goal_configuration`` when the simulation package provides it, else ``None``."""
+  try:
+    from jaxpick import sim
+  except ImportError:
+    return None
+  return getattr(sim, "goal_configuration", None)
+
+
 def promp_report(data_dir=None, demos=None, out_dir="runs/promp", *, seed: int = 0,
                  num_samples: int = 64, validate_fn: Callable | None | str = "auto",
-                 lab_pseudo: bool = True) -> dict:
+                 goal_config_fn: Callable | None | str = "auto", lab_pseudo: bool = True) -> dict:
   """Runs the ProMP evaluation and writes ``report.json`` and PNG plots to ``out_dir``.
 
   Args:
     data_dir: the ``franka_rtp_promp`` folder (default: the bundled data; ``False``, or the
       bundled data absent, skips the lab-file part and says so).
     demos: path of a demonstration ``.npz`` (``jaxpick.sim.load_demos`` format); default
-      ``runs/demos/demos.npz`` when it exists, else none.
+      ``runs/demos/demos.npz`` when it exists, else none; ``False`` skips this part.
     out_dir: output folder.
     seed: root seed (one key per part via ``fold_in``).
     num_samples: samples per target for realism/validation.
     validate_fn: ``(trajectories (K, T, 7), targets (K, 3)) -> success (K,)`` or a dict with
       ``success`` (and optionally ``score``); ``"auto"`` uses ``jaxpick.sim.validate`` if it
       exists; ``None`` skips validation.
+    goal_config_fn: IK hook for the goal-conditioned samples (see :func:`demo_set_report`);
+      ``"auto"`` uses ``jaxpick.sim.goal_configuration`` if it exists; ``None`` validates
+      unconditioned samples only.
     lab_pseudo: also run the demo-set analysis on pseudo-demos drawn from the lab files.
 
   Returns:
@@ -541,6 +624,8 @@ def promp_report(data_dir=None, demos=None, out_dir="runs/promp", *, seed: int =
   root = jax.random.key(seed)
   if validate_fn == "auto":
     validate_fn = default_validate_fn()
+  if goal_config_fn == "auto":
+    goal_config_fn = default_goal_config_fn()
   if data_dir is None:
     from jaxpick._paths import data_path
     data_dir = data_path("franka_rtp_promp", required=False)
@@ -568,16 +653,18 @@ def promp_report(data_dir=None, demos=None, out_dir="runs/promp", *, seed: int =
       targets = np.asarray(forward_kinematics(jnp.asarray(end, jnp.float32)))[tid]
     rep["lab_resampled"] = demo_set_report(
         q, n, cid, tid, key=jax.random.fold_in(root, 3), num_samples=num_samples,
-        name="lab_resampled", out_dir=out_dir, targets=targets, validate_fn=validate_fn)
+        name="lab_resampled", out_dir=out_dir, targets=targets, validate_fn=validate_fn,
+        goal_config_fn=goal_config_fn)
   if demos is None and pathlib.Path("runs/demos/demos.npz").is_file():
     demos = "runs/demos/demos.npz"
-  if demos is not None:
+  if demos:  # None (none found) or False: no demonstration part
     from jaxpick.sim import load_demos
     dd = load_demos(demos)
     rep["sim_demos"] = demo_set_report(
         dd["q"], dd["length"], dd["cluster_id"], dd["target_id"],
         key=jax.random.fold_in(root, 4), num_samples=num_samples, name="sim_demos",
-        out_dir=out_dir, targets=dd.get("goal_pos", dd["target_pos"]), validate_fn=validate_fn)
+        out_dir=out_dir, targets=dd.get("goal_pos", dd["target_pos"]), validate_fn=validate_fn,
+        goal_config_fn=goal_config_fn)
     rep["sim_demos"]["path"] = str(demos)
   rep["validation_hook"] = ("jaxpick.sim.validate" if validate_fn is default_validate_fn()
                             and validate_fn is not None else
@@ -622,6 +709,12 @@ def format_promp_report(rep: dict) -> str:
       v = r["validation"]
       lines.append(f"  validation: success of samples {v['success_rate_samples']:.3f}, mean "
             f"trajectory {v['success_rate_mean_trajectory']:.3f}")
+      if "goal_conditioned" in v:
+        c = v["goal_conditioned"]
+        lines.append(f"  goal-conditioned: success of samples {c['success_rate_samples']:.3f}, "
+                     f"mean {c['success_rate_mean_trajectory']:.3f}, targets with a valid sample "
+                     f"{c['targets_with_a_successful_sample']:.3f} (IK residual max "
+                     f"{v['goal_config_residual_m']['max'] * 1e3:.1f} mm)")
   lines.append(f"validation hook: {rep['validation_hook']}")
   return "\n".join(lines)
 

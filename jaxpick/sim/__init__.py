@@ -6,7 +6,8 @@ Public API (see ``docs/sim.md``):
   simulated), :func:`menagerie_path` (the search), :func:`load_model`, :func:`arm_xml`,
   :func:`joint_limits`, :class:`ModelNotFoundError`
 - kinematics: :func:`forward_kinematics` (... x 7 -> ... x 3, the ``tcp`` site),
-  :func:`ee_pose`, :func:`task_space`, :func:`mat_to_quat`, :func:`ik_one`
+  :func:`ee_pose`, :func:`task_space`, :func:`mat_to_quat`, :func:`ik_one`,
+  :func:`goal_configuration`
 - scene: :class:`PlantScene`, :func:`make_cluster`, :func:`scene_xml`
 - camera: :class:`CameraParams`, :func:`camera_pose`, :func:`box_to_target`, :func:`project`
 - demonstrations: :func:`make_demos`, :func:`save_demos`, :func:`load_demos`,
@@ -19,7 +20,8 @@ Public API (see ``docs/sim.md``):
 
 from jaxpick.sim._camera import CameraParams, box_to_target, camera_pose, project
 from jaxpick.sim._demos import check_demos, load_demos, make_demos, min_jerk, save_demos
-from jaxpick.sim._kinematics import ee_pose, forward_kinematics, ik_one, mat_to_quat, task_space
+from jaxpick.sim._kinematics import (ee_pose, forward_kinematics, goal_configuration, ik_one,
+                                     mat_to_quat, task_space)
 from jaxpick.sim._model import (EE_NAME, HOME_Q, ModelNotFoundError, arm_xml, joint_limits,
                                 load_model, menagerie_path, model_path)
 from jaxpick.sim._rollout import rollout_mujoco
@@ -30,7 +32,8 @@ from jaxpick.sim._validate import (Thresholds, ValidationResult, group_success_r
 __all__ = [
     "EE_NAME", "HOME_Q", "ModelNotFoundError", "arm_xml", "joint_limits", "load_model",
     "menagerie_path", "model_path", "forward_kinematics", "ee_pose", "task_space", "mat_to_quat",
-    "ik_one", "PlantScene", "make_cluster", "scene_xml", "CameraParams", "camera_pose",
+    "ik_one", "goal_configuration", "PlantScene", "make_cluster", "scene_xml", "CameraParams",
+    "camera_pose",
     "box_to_target", "project", "make_demos", "save_demos", "load_demos", "check_demos",
     "min_jerk", "validate", "kinematic_check", "select_best", "group_success_rate", "Thresholds",
     "ValidationResult",

@@ -266,6 +266,42 @@ def ik_one(p_goal: jax.Array, z_goal: jax.Array, q_init: jax.Array, q_rest: jax.
   return q
 
 
+@jax.jit
+def _goal_configuration(targets, q_near):
+  def one(p, q0):
+    z = _ee_pose_one(q0)[1][:, 2]
+    q = ik_one(p, z, q0, q0, n_iter=100, damping=0.02, rot_weight=1.0, null_gain=0.0)
+    return q, jnp.linalg.norm(_ee_pose_one(q)[0] - p)
+  return jax.vmap(one)(targets, q_near)
+
+
+def goal_configuration(targets: jax.Array, q_near: jax.Array) -> tuple[jax.Array, jax.Array]:
+  """Joint angles near ``q_near`` that put the ``tcp`` on ``targets`` (batched IK).
+
+  For conditioning a ProMP on a target: ``q_near`` is typically the final configuration of the
+  ProMP mean. The approach axis (tcp z) of ``q_near`` is kept, the position is moved onto the
+  target with :func:`ik_one` (100 damped least-squares iterations, no null-space pull), and the
+  result stays inside the joint limits.
+
+  Args:
+    targets: (..., 3) tcp goals, base frame, m.
+    q_near: (..., 7) start configurations, rad.
+
+  Returns:
+    ``(q (..., 7), residual (...,))``: the configurations and their tcp distance to the
+    target, m (check it: an unreachable target leaves a large residual).
+  """
+  targets = jnp.asarray(targets, jnp.float32)
+  q_near = jnp.asarray(q_near, jnp.float32)
+  if (targets.shape[-1:] != (3,) or q_near.shape[-1:] != (7,)
+      or targets.shape[:-1] != q_near.shape[:-1]):
+    raise ValueError(f"goal_configuration: need targets (..., 3) and q_near (..., 7) with the "
+                     f"same leading shape, got {targets.shape} and {q_near.shape}")
+  lead = targets.shape[:-1]
+  q, res = _goal_configuration(targets.reshape(-1, 3), q_near.reshape(-1, 7))
+  return q.reshape(lead + (7,)), res.reshape(lead)
+
+
 def cpu_safe_jit(fn, **kw):
   """``jax.jit`` that turns off the XLA:CPU fusion pass (NOTES.md) when the backend is CPU."""
   if jax.default_backend() == "cpu":

@@ -46,6 +46,35 @@ def test_demo_set_report_small(tmp_path, key):
     assert (tmp_path / p.split("/")[-1]).is_file()
 
 
+def test_goal_conditioned_samples_end_at_the_goal_configuration(key):
+  """The hook's goal configuration is where every goal-conditioned sample ends (noise 1e-6)."""
+  rng = np.random.default_rng(1)
+  q, lengths, _ = synthetic_demos(rng, 12, t_min=40, t_max=60, noise=1e-3, weight_scale=0.3)
+  q = q.astype(np.float32)
+  tid = np.repeat(np.arange(2), 6).astype(np.int32)
+  q_goal = np.stack([q[0, lengths[0] - 1], q[6, lengths[6] - 1]]) + 0.05
+  got = {}
+
+  def goal_config_fn(targets, q_near):
+    got["shapes"] = (targets.shape, q_near.shape)
+    return q_goal, np.zeros(len(targets))
+
+  def validate_fn(trajs, targets):
+    k = trajs.shape[0] // 2
+    end = np.asarray(trajs[:, -1]).reshape(2, k, 7)
+    return (np.abs(end - q_goal[:, None]).max(-1) < 5e-3).reshape(-1)
+
+  rep = report.demo_set_report(q, lengths, np.zeros_like(tid), tid, key=key, num_samples=4,
+                               num_steps=50, targets=np.zeros((12, 3)), validate_fn=validate_fn,
+                               goal_config_fn=goal_config_fn)
+  v = rep["validation"]
+  assert got["shapes"] == ((2, 3), (2, 7))
+  assert v["success_rate_samples"] == 0.0  # unconditioned samples end elsewhere
+  gc = v["goal_conditioned"]
+  assert gc["success_rate_samples"] == 1.0 and gc["success_rate_mean_trajectory"] == 1.0
+  assert all(gc["best_sample_valid"]) and len(gc["best_sample_index"]) == 2
+
+
 @pytest.mark.slow
 def test_eval_script_end_to_end(tmp_path):
   from scripts.eval_promp import main

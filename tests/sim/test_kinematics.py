@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from jaxpick import sim
-from jaxpick.sim import _kinematics as K
+from jaxpick.sim import _demos, _kinematics as K
 
 
 @pytest.fixture(scope="module")
@@ -78,3 +78,21 @@ def test_ik_reaches_reachable_goals():
   assert float(jnp.max(jnp.linalg.norm(r2[:, :, 2] - r[:, :, 2], axis=-1))) < 1e-2
   lo, hi = sim.joint_limits()
   assert np.all((np.asarray(q) >= lo) & (np.asarray(q) <= hi))
+
+
+def test_goal_configuration_moves_the_tcp_onto_the_target_keeping_the_approach_axis():
+  rng = np.random.default_rng(3)
+  q_near = np.asarray(_demos.REACH_POSTURE) + rng.normal(0, 0.1, (2, 3, 7))
+  p, r = sim.ee_pose(jnp.asarray(q_near, jnp.float32))
+  targets = np.asarray(p) + rng.uniform(-0.04, 0.04, (2, 3, 3))  # a few cm away
+  q, resid = sim.goal_configuration(targets, q_near)
+  assert q.shape == (2, 3, 7) and resid.shape == (2, 3)
+  p2, r2 = sim.ee_pose(q)
+  np.testing.assert_allclose(np.asarray(resid), np.linalg.norm(np.asarray(p2) - targets, axis=-1),
+                             atol=1e-6)
+  assert float(np.max(resid)) < 1e-3
+  assert float(jnp.max(jnp.linalg.norm(r2[..., 2] - r[..., 2], axis=-1))) < 2e-2
+  lo, hi = sim.joint_limits()
+  assert np.all((np.asarray(q) >= lo) & (np.asarray(q) <= hi))
+  with pytest.raises(ValueError, match="goal_configuration"):
+    sim.goal_configuration(targets[..., :2], q_near)
