@@ -37,8 +37,10 @@ def test_rows_sum_to_one_and_nonnegative(width, shift):
   phi = np.asarray(_basis_jit(jnp.asarray(z, jnp.float32), width))
   assert np.all(phi >= 0)
   np.testing.assert_allclose(phi.sum(1), 1.0, rtol=1e-5)
+  # float32 rounding of z and of the exponent -(z - c)^2 / (2 h) grows like eps32 * |z - c| / h:
+  # about 6e-9 / h in phi, so the tolerance against float64 widens for narrow bumps.
   np.testing.assert_allclose(phi, promp.basis_matrix_np(phase=z, num_basis=num_basis,
-                                                        width=width), atol=2e-6)
+                                                        width=width), atol=2e-6 + 2e-8 / width)
 
 
 def test_narrow_bumps_far_from_centres_stay_finite():
