@@ -267,29 +267,35 @@ def ik_one(p_goal: jax.Array, z_goal: jax.Array, q_init: jax.Array, q_rest: jax.
 
 
 @jax.jit
-def _goal_configuration(targets, q_near):
-  def one(p, q0):
-    z = _ee_pose_one(q0)[1][:, 2]
+def _goal_configuration(targets, q_near, approach, use_approach):
+  def one(p, q0, a, use):
+    z = jnp.where(use, a, _ee_pose_one(q0)[1][:, 2])
     q = ik_one(p, z, q0, q0, n_iter=100, damping=0.02, rot_weight=1.0, null_gain=0.0)
-    return q, jnp.linalg.norm(_ee_pose_one(q)[0] - p)
-  return jax.vmap(one)(targets, q_near)
+    p_q, r_q = _ee_pose_one(q)
+    return q, jnp.linalg.norm(p_q - p), jnp.arccos(jnp.clip(r_q[:, 2] @ z, -1.0, 1.0))
+  return jax.vmap(one, in_axes=(0, 0, 0, None))(targets, q_near, approach, use_approach)
 
 
-def goal_configuration(targets: jax.Array, q_near: jax.Array) -> tuple[jax.Array, jax.Array]:
+def goal_configuration(targets: jax.Array, q_near: jax.Array, approach: jax.Array | None = None,
+                       *, return_angle: bool = False):
   """Joint angles near ``q_near`` that put the ``tcp`` on ``targets`` (batched IK).
 
   For conditioning a ProMP on a target: ``q_near`` is typically the final configuration of the
-  ProMP mean. The approach axis (tcp z) of ``q_near`` is kept, the position is moved onto the
-  target with :func:`ik_one` (100 damped least-squares iterations, no null-space pull), and the
-  result stays inside the joint limits.
+  ProMP mean. The tcp's approach axis (its z) is ``approach`` when given, else the one of
+  ``q_near``; the position is moved onto the target with :func:`ik_one` (100 damped
+  least-squares iterations from ``q_near``, no null-space pull), and the result stays inside
+  the joint limits.
 
   Args:
     targets: (..., 3) tcp goals, base frame, m.
     q_near: (..., 7) start configurations, rad.
+    approach: optional (..., 3) unit approach directions.
+    return_angle: also return the remaining approach-axis error, rad.
 
   Returns:
-    ``(q (..., 7), residual (...,))``: the configurations and their tcp distance to the
-    target, m (check it: an unreachable target leaves a large residual).
+    ``(q (..., 7), residual (...,))`` and, with ``return_angle``, ``angle (...,)``: the
+    configurations and their tcp distance to the target, m (check it: an unreachable target
+    leaves a large residual).
   """
   targets = jnp.asarray(targets, jnp.float32)
   q_near = jnp.asarray(q_near, jnp.float32)
@@ -298,8 +304,16 @@ def goal_configuration(targets: jax.Array, q_near: jax.Array) -> tuple[jax.Array
     raise ValueError(f"goal_configuration: need targets (..., 3) and q_near (..., 7) with the "
                      f"same leading shape, got {targets.shape} and {q_near.shape}")
   lead = targets.shape[:-1]
-  q, res = _goal_configuration(targets.reshape(-1, 3), q_near.reshape(-1, 7))
-  return q.reshape(lead + (7,)), res.reshape(lead)
+  use = approach is not None
+  a = jnp.zeros_like(targets) if approach is None else jnp.asarray(approach, jnp.float32)
+  if a.shape != targets.shape:
+    raise ValueError(f"goal_configuration: approach must have the shape of targets "
+                     f"{targets.shape}, got {a.shape}")
+  a = a / jnp.maximum(jnp.linalg.norm(a, axis=-1, keepdims=True), 1e-12)
+  q, res, ang = _goal_configuration(targets.reshape(-1, 3), q_near.reshape(-1, 7),
+                                    a.reshape(-1, 3), use)
+  out = (q.reshape(lead + (7,)), res.reshape(lead))
+  return out + (ang.reshape(lead),) if return_angle else out
 
 
 def cpu_safe_jit(fn, **kw):

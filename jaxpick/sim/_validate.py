@@ -80,8 +80,9 @@ class ValidationResult:
     return {f.name: np.asarray(getattr(self, f.name)) for f in dataclasses.fields(self)}
 
 
-def _metrics_one(q, qd, q_ref, target, *, geom, thr: Thresholds, dynamics: bool, m_consts):
-  """Metrics of one rollout: q, qd, q_ref (T, 7), target (3,)."""
+def _metrics_one(q, qd, q_ref, target, env_keep, *, geom, thr: Thresholds, dynamics: bool,
+                 m_consts):
+  """Metrics of one rollout: q, qd, q_ref (T, 7), target (3,); env_keep (ne,) plant parts."""
   dt_ = q.dtype
   dt = _model.CONTROL_DT
   p = jax.vmap(lambda x: K._ee_pose_one(x)[0])(q)
@@ -93,9 +94,12 @@ def _metrics_one(q, qd, q_ref, target, *, geom, thr: Thresholds, dynamics: bool,
   jl = jnp.max(jnp.maximum(jnp.maximum(lo[None] - qq, qq - hi[None]), 0.0))
   inf = jnp.asarray(jnp.inf, dt_)
 
+  keep_pair = env_keep[geom.plant_pairs[:, 1]] if len(geom.plant_pairs) else None
+
   def step_min(x):
     c = _collision.clearances(x, geom)
-    return jnp.stack([jnp.min(c["plant"]) if c["plant"].shape[-1] else inf,
+    plant = jnp.where(keep_pair, c["plant"], inf) if keep_pair is not None else c["plant"]
+    return jnp.stack([jnp.min(plant) if plant.shape[-1] else inf,
                       jnp.min(c["floor"]), jnp.min(c["self"])])
 
   # lax.map (a scan over time): memory O(N x pairs) instead of O(N x T x pairs) on device.
@@ -143,25 +147,32 @@ def _compiled(kind: str, scene_xml: str, substeps: int, thr: Thresholds, n_dev: 
   geom = _collision.geometry_for(scene_xml)
   consts = _model_consts(m)
   metrics = jax.vmap(functools.partial(_metrics_one, geom=geom, thr=thr,
-                                       dynamics=kind != "kinematic", m_consts=consts))
+                                       dynamics=kind != "kinematic", m_consts=consts),
+                     in_axes=(0, 0, 0, 0, None))
+  # The last argument, env_keep (ne,) bool, is replicated: which plant parts are still there
+  # (a traced mask, so removing picked berries does not recompile).
   if kind == "mjx":
     roll = _rollout.make_mjx_rollout(scene_xml, substeps)
 
-    def fn(traj, targets):
+    def fn(traj, targets, env_keep):
       q, qd = roll(traj)
-      return metrics(q, qd, traj, targets)
+      return metrics(q, qd, traj, targets, env_keep)
+    n_batch = 2
   elif kind == "mujoco":
-    def fn(q, qd, traj, targets):
-      return metrics(q, qd, traj, targets)
+    def fn(q, qd, traj, targets, env_keep):
+      return metrics(q, qd, traj, targets, env_keep)
+    n_batch = 4
   else:
-    def fn(traj, targets):
+    def fn(traj, targets, env_keep):
       qd = jnp.concatenate([jnp.zeros_like(traj[:, :1]), jnp.diff(traj, axis=1)],
                            1) / _model.CONTROL_DT
-      return metrics(traj, qd, traj, targets)
+      return metrics(traj, qd, traj, targets, env_keep)
+    n_batch = 2
   sh = NamedSharding(batch_mesh(), PartitionSpec("batch"))
+  rep = NamedSharding(batch_mesh(), PartitionSpec())
   # Only MJX code needs the fusion pass off on CPU; the metrics alone run faster with it on.
   jit = K.cpu_safe_jit if kind == "mjx" else jax.jit
-  return jit(fn, in_shardings=sh, out_shardings=sh)
+  return jit(fn, in_shardings=(sh,) * n_batch + (rep,), out_shardings=sh)
 
 
 def _check_inputs(trajectories, targets):
@@ -187,13 +198,35 @@ def _pad(a: np.ndarray, n_dev: int) -> np.ndarray:
   return np.concatenate([a, np.repeat(a[-1:], pad, 0)], 0)
 
 
-def _run_sharded(fn, *arrays):
+def _run_sharded(fn, *arrays, env_keep):
   n = len(arrays[0])
   n_dev = len(jax.devices())
   sh = NamedSharding(batch_mesh(), PartitionSpec("batch"))
   args = [jax.device_put(_pad(a, n_dev), sh) for a in arrays]
-  out = fn(*args)
+  keep = jax.device_put(env_keep, NamedSharding(batch_mesh(), PartitionSpec()))
+  out = fn(*args, keep)
   return jax.tree.map(lambda x: x[:n], out)
+
+
+def _env_keep(xml: str, scene, removed) -> np.ndarray:
+  """(ne,) bool: the plant parts of ``xml`` still present once berries ``removed`` are picked."""
+  names = _collision.geometry_for(xml).env_names
+  keep = np.ones(len(names), bool)
+  if removed is None:
+    return keep
+  removed = np.asarray(removed)
+  nb = 0 if scene is None else scene.n_berries
+  if removed.dtype == bool:
+    if removed.shape != (nb,):
+      raise ValueError(f"jaxpick.sim: removed must be ({nb},) bool, one per berry, or indices; "
+                       f"got shape {removed.shape}")
+    removed = np.flatnonzero(removed)
+  removed = removed.astype(np.int64).reshape(-1)
+  if removed.size and (removed.min() < 0 or removed.max() >= nb):
+    raise ValueError(f"jaxpick.sim: removed berry indices must be in [0, {nb}), got "
+                     f"{removed.tolist()}")
+  gone = {f"{k}_{i}" for i in removed.tolist() for k in ("berry", "stem")}
+  return np.array([nm not in gone for nm in names], bool)
 
 
 def resolve_backend(backend: str) -> str:
@@ -208,8 +241,8 @@ def resolve_backend(backend: str) -> str:
 
 def validate(trajectories, targets, *, scene: _scene.PlantScene | None = None,
              backend: str = "auto", thresholds: Thresholds = Thresholds(),
-             substeps: int = _model.DEFAULT_SUBSTEPS, nthread: int | None = None
-             ) -> ValidationResult:
+             substeps: int = _model.DEFAULT_SUBSTEPS, nthread: int | None = None,
+             removed=None) -> ValidationResult:
   """Simulates N joint trajectories tracked by the Panda's position actuators and scores them.
 
   Each trajectory starts at rest at ``trajectories[i, 0]``; the actuator targets follow the
@@ -229,6 +262,9 @@ def validate(trajectories, targets, *, scene: _scene.PlantScene | None = None,
     thresholds: what counts as valid.
     substeps: physics steps per control step.
     nthread: threads for the MuJoCo C backend.
+    removed: berries of ``scene`` already picked (indices or an (n_berries,) bool mask): they
+      and their stems are left out of the collision test. A mask rather than a new scene, so
+      the validator is not compiled again after each pick.
 
   Returns:
     A :class:`ValidationResult` of (N,)-leading arrays.
@@ -243,24 +279,26 @@ def validate(trajectories, targets, *, scene: _scene.PlantScene | None = None,
   traj, tg = _check_inputs(trajectories, targets)
   kind = resolve_backend(backend)
   xml = _scene.scene_xml(scene)
+  keep = _env_keep(xml, scene, removed)
   fn = _compiled(kind, xml, substeps, thresholds, len(jax.devices()))
   if kind == "mjx":
-    return _run_sharded(fn, traj, tg)
+    return _run_sharded(fn, traj, tg, env_keep=keep)
   q, qd = _rollout.rollout_mujoco(traj, xml, substeps, nthread=nthread)
-  return _run_sharded(fn, q.astype(np.float32), qd.astype(np.float32), traj, tg)
+  return _run_sharded(fn, q.astype(np.float32), qd.astype(np.float32), traj, tg, env_keep=keep)
 
 
 def kinematic_check(trajectories, targets, *, scene: _scene.PlantScene | None = None,
-                    thresholds: Thresholds = Thresholds()) -> ValidationResult:
+                    thresholds: Thresholds = Thresholds(), removed=None) -> ValidationResult:
   """The cheap check: the same metrics on the reference trajectories themselves (no dynamics).
 
   Velocities and accelerations are finite differences of the references; torque and tracking
-  are reported as 0 and do not enter ``success``.
+  are reported as 0 and do not enter ``success``. ``removed`` as in :func:`validate`.
   """
   traj, tg = _check_inputs(trajectories, targets)
   xml = _scene.scene_xml(scene)
+  keep = _env_keep(xml, scene, removed)
   fn = _compiled("kinematic", xml, _model.DEFAULT_SUBSTEPS, thresholds, len(jax.devices()))
-  return _run_sharded(fn, traj, tg)
+  return _run_sharded(fn, traj, tg, env_keep=keep)
 
 
 def select_best(result: ValidationResult, groups, cost=None) -> np.ndarray:

@@ -96,3 +96,15 @@ def test_goal_configuration_moves_the_tcp_onto_the_target_keeping_the_approach_a
   assert np.all((np.asarray(q) >= lo) & (np.asarray(q) <= hi))
   with pytest.raises(ValueError, match="goal_configuration"):
     sim.goal_configuration(targets[..., :2], q_near)
+
+
+def test_goal_configuration_with_a_given_approach_axis():
+  q_near = np.asarray(_demos.REACH_POSTURE)[None].repeat(4, 0)
+  berries = np.array([[0.75, 0.0, 0.5], [0.78, 0.15, 0.55], [0.8, -0.1, 0.45], [0.76, 0.1, 0.42]])
+  a = np.stack([np.asarray(_demos.approach_direction(jnp.asarray(b, jnp.float32),
+                                                     jnp.zeros(2))) for b in berries])
+  goals = berries - 0.07 * a
+  q, resid, ang = sim.goal_configuration(goals, q_near, a, return_angle=True)
+  assert float(np.max(resid)) < 1e-3 and float(np.max(ang)) < 2e-2
+  _, r = sim.ee_pose(q)
+  np.testing.assert_allclose(np.asarray(r)[:, :, 2], a, atol=2e-2)

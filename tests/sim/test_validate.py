@@ -179,3 +179,28 @@ def _check_sharded_equals_unsharded(batch, results, tmp_path):
     for k, v in out[b].items():
       np.testing.assert_allclose(np.asarray(v, float), results[b][k][:3].astype(float),
                                  atol=1e-5, err_msg=f"{b} {k}")
+
+
+def test_removed_berries_leave_the_collision_test_without_recompiling():
+  from jaxpick.sim import _validate
+  from jaxpick.sim import _kinematics as K
+  xpos, _ = K.body_poses(jnp.asarray(sim.HOME_Q, jnp.float32))
+  p = np.asarray(xpos[K.arm_chain().names.index("hand")], np.float64)  # inside the hand capsule
+  far = p + np.array([0.0, 0.5, 0.0])
+  plant = sim.PlantScene(berries=np.stack([p, far]),
+                         stems=np.stack([[p + [0, 0, 0.2], p], [far + [0, 0, 0.2], far]]),
+                         leaves=np.zeros((0, 2, 3)), support=np.zeros((0, 2, 3)))
+  q = np.repeat(sim.HOME_Q[None, None], 2, 0).repeat(5, 1).astype(np.float32)
+  goals = np.repeat(p[None], 2, 0)
+  hit = sim.kinematic_check(q, goals, scene=plant)
+  assert np.all(np.asarray(hit.collision)) and np.all(np.asarray(hit.min_clearance_plant) < 0)
+  misses = _validate._compiled.cache_info().misses
+  gone = sim.kinematic_check(q, goals, scene=plant, removed=[0])
+  same = sim.kinematic_check(q, goals, scene=plant, removed=np.array([True, False]))
+  assert _validate._compiled.cache_info().misses == misses  # a mask, not a new model
+  assert not np.any(np.asarray(gone.collision))
+  assert np.all(np.asarray(gone.min_clearance_plant) > 0.3)  # only the far berry is left
+  np.testing.assert_array_equal(np.asarray(gone.min_clearance_plant),
+                                np.asarray(same.min_clearance_plant))
+  with pytest.raises(ValueError, match="removed"):
+    sim.kinematic_check(q, goals, scene=plant, removed=[2])
