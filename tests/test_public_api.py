@@ -45,3 +45,14 @@ def test_schedule_surface():
   order = s.min_max_order(scene)
   assert order.dtype.kind == "i" and sorted(order.tolist()) == [0, 1]
   assert isinstance(s.easiness_scores(scene), np.ndarray)
+
+
+def test_pipeline_surface():
+  p = jaxpick.pipeline
+  for name in ("observe", "Observation", "view_configuration", "fit_library", "ProMPLibrary",
+               "plan_reach", "ReachPlan", "pregrasp_goal", "harvest", "HarvestResult",
+               "PickRecord", "compare_modes", "heuristic_scheduler", "gat_scheduler", "MODES"):
+    assert hasattr(p, name), name
+    assert name in p.__all__, name
+  assert set(p.MODES) == {"pick_one", "pick_all"}
+  assert list(inspect.signature(p.harvest).parameters)[:3] == ["plant", "library", "scheduler"]

@@ -1,1 +1,28 @@
-"""jaxpick.pipeline (under construction)."""
+"""jaxpick.pipeline: scene -> schedule -> target -> trajectory distribution -> validated trajectory.
+
+Public API (see ``docs/pipeline.md``):
+
+- observing a simulated plant: :func:`observe` (the detections as a
+  :class:`jaxpick.data.Scene`, with depths and occlusion labels), :class:`Observation`,
+  :func:`view_configuration`
+- reaching: :func:`fit_library` / :class:`ProMPLibrary` (one ProMP per demonstrated target),
+  :func:`pregrasp_goal`, :func:`plan_reach` / :class:`ReachPlan` (goal-conditioned samples,
+  validated in simulation, the best valid one)
+- harvesting: :func:`harvest` (Pick-One or Pick-All) / :class:`HarvestResult`,
+  :class:`PickRecord`, :func:`compare_modes`, schedulers :func:`heuristic_scheduler` and
+  :func:`gat_scheduler`
+"""
+
+from jaxpick.pipeline._harvest import (MODES, HarvestResult, PickRecord, Scheduler,
+                                       compare_modes, gat_scheduler, harvest,
+                                       heuristic_scheduler)
+from jaxpick.pipeline._observe import Observation, observe, view_configuration
+from jaxpick.pipeline._reach import (DEFAULT_STANDOFF, DEFAULT_STEPS, ProMPLibrary, ReachPlan,
+                                     fit_library, plan_reach, pregrasp_goal)
+
+__all__ = [
+    "MODES", "HarvestResult", "PickRecord", "Scheduler", "compare_modes", "gat_scheduler",
+    "harvest", "heuristic_scheduler", "Observation", "observe", "view_configuration",
+    "DEFAULT_STANDOFF", "DEFAULT_STEPS", "ProMPLibrary", "ReachPlan", "fit_library",
+    "plan_reach", "pregrasp_goal",
+]
