@@ -9,6 +9,7 @@ Subpackages (imported on first use, so ``import jaxpick`` stays cheap):
 - :mod:`jaxpick.train`    training loops, metrics, Orbax checkpoints
 - :mod:`jaxpick.promp`    probabilistic movement primitives and the Gaussian KL
 - :mod:`jaxpick.sim`      the Franka Emika Panda in MuJoCo / MJX, batched validation
+- :mod:`jaxpick.pipeline` the harvest loop: observe, schedule, plan a validated reach, pick
 """
 
 import importlib as _importlib

@@ -8,12 +8,15 @@ Runs, on the bundled real data in ``../shared/data`` (or ``$JAXPICK_DATA``):
    (``runs/gat``; an ensemble of 5 seeds by default, ``--gat-models 1`` for one model);
 3. the simulated demonstration set (``runs/demos/demos.npz``, written once) and the ProMP
    report on the real lab distributions and on those demonstrations, with sampled
-   trajectories validated in simulation (``runs/promp``).
+   trajectories validated in simulation (``runs/promp``);
+4. the harvest pipeline on the five simulated plants (``runs/harvest``): detections ->
+   schedule (min-max and the GAT just trained) -> target -> goal-conditioned ProMP samples
+   validated with the plant -> pick, in Pick-One and Pick-All mode.
 
 Where the real data is absent it says so and uses synthetic scenes for steps 1-2 (and skips
 the real ProMP files). Every step writes JSON and PNG files; a summary is printed at the end.
 
-  python scripts/main_job.py [--out runs] [--skip heuristics,gat,promp] [--gat-models 5]
+  python scripts/main_job.py [--out runs] [--skip heuristics,gat,promp,harvest] [--gat-models 5]
 """
 
 from __future__ import annotations
@@ -27,7 +30,7 @@ import time
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-STEPS = ("heuristics", "gat", "promp")
+STEPS = ("heuristics", "gat", "promp", "harvest")
 
 
 def _banner(text: str) -> None:
@@ -61,6 +64,7 @@ def run_gat(out: pathlib.Path, n_models: int, real: bool) -> dict:
     print(f"jaxpick: {e}\nkeeping that run and training into {workdir}")
     report = train(workdir)
   report.pop("params", None)
+  report["workdir"] = str(workdir)
   print(format_report(report))
   return report
 
@@ -91,6 +95,23 @@ def run_promp(out: pathlib.Path) -> dict:
   return rep
 
 
+def run_harvest(out: pathlib.Path, gat_dir: pathlib.Path | None) -> dict:
+  from jaxpick import sim
+  from jaxpick.pipeline.report import format_harvest_report, harvest_report
+  try:
+    sim.model_path()
+  except sim.ModelNotFoundError as e:
+    print(f"jaxpick: {e}\nThe harvest simulation needs the Panda model: it is skipped.")
+    return {}
+  demos = out / "demos" / "demos.npz"
+  if gat_dir is None:
+    print("no trained GAT in this run (step 2 skipped): harvesting with min-max only")
+  rep = harvest_report(out / "harvest", demos=demos if demos.exists() else None,
+                       schedulers=("min_max",), gat_checkpoint=gat_dir)
+  print(format_harvest_report(rep))
+  return rep
+
+
 def main(argv=None) -> int:
   ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
   ap.add_argument("--out", default="runs", help="output folder (default: runs)")
@@ -108,9 +129,10 @@ def main(argv=None) -> int:
   real = root is not None and (root / "strawberry_scheduling" / "instances_val.json").exists()
   print(f"jaxpick main job; data: {root if real else 'NOT FOUND: falling back to synthetic scenes'}")
   summary, t_start = {}, time.perf_counter()
+  gat_dir = None
 
   if "heuristics" not in skip:
-    _banner("1/3  Heuristic schedulers on the validation split")
+    _banner("1/4  Heuristic schedulers on the validation split")
     t0 = time.perf_counter()
     rep = run_heuristics(out)
     summary["heuristics"] = {
@@ -119,14 +141,15 @@ def main(argv=None) -> int:
                                            "kendall_tau")}
            for m, v in rep["methods"].items()}}
   if "gat" not in skip:
-    _banner("2/3  GAT scheduler: train on the training split, report on validation")
+    _banner("2/4  GAT scheduler: train on the training split, report on validation")
     t0 = time.perf_counter()
     rep = run_gat(out, args.gat_models, real)
+    gat_dir = pathlib.Path(rep["workdir"])
     summary["gat"] = {"seconds": round(time.perf_counter() - t0, 1),
                       **{k: round(v, 3) for k, v in rep["gat"].items()
                          if isinstance(v, (int, float))}}
   if "promp" not in skip:
-    _banner("3/3  ProMPs: real lab distributions, simulated demonstrations, validation")
+    _banner("3/4  ProMPs: real lab distributions, simulated demonstrations, validation")
     t0 = time.perf_counter()
     rep = run_promp(out)
     summary["promp"] = {"seconds": round(time.perf_counter() - t0, 1),
@@ -142,6 +165,15 @@ def main(argv=None) -> int:
         if gc is not None:
           summary["promp"][f"{part}_validated_success_goal_conditioned_samples"] = round(
               gc["success_rate_samples"], 3)
+  if "harvest" not in skip:
+    _banner("4/4  Harvest: simulated plants, schedule -> ProMP -> validated reach, per pick")
+    t0 = time.perf_counter()
+    rep = run_harvest(out, gat_dir)
+    if rep:
+      summary["harvest"] = {"seconds": round(time.perf_counter() - t0, 1),
+                            "report": str(out / "harvest" / "report.json"),
+                            **{run: f"{r['picked']}/{r['ripe']} picked"
+                               for run, r in rep["table"].items()}}
 
   summary["seconds"] = round(time.perf_counter() - t_start, 1)
   (out / "main_job.json").write_text(json.dumps(summary, indent=2))

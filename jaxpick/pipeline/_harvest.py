@@ -31,6 +31,8 @@ from jaxpick.sim._scene import PlantScene
 Scheduler = Callable[[Scene], np.ndarray]
 """Maps a scene to an order: indices into ``scene.boxes`` of its ripe berries, first first."""
 MODES = ("pick_one", "pick_all")
+_box_to_target = jax.jit(box_to_target, static_argnums=3, static_argnames=("radius",))
+_fk = jax.jit(K.forward_kinematics)
 VIEWS = ("home", "look_at")
 
 
@@ -153,9 +155,10 @@ def _targets(obs: Observation, plant: PlantScene, camera: CameraParams, det: int
   box[:2] += pixel_noise * np.asarray(jax.random.normal(k_px, (2,)), np.float64)
   surface = obs.depth[det] - plant.berry_radius
   surface += depth_noise * float(jax.random.normal(k_d, ()))
-  return np.asarray(box_to_target(jnp.asarray(box), jnp.asarray(surface),
-                                  jnp.asarray(obs.cam_pose), camera, radius=plant.berry_radius),
-                    np.float64)
+  return np.asarray(_box_to_target(jnp.asarray(box, jnp.float32),
+                                   jnp.asarray(surface, jnp.float32),
+                                   jnp.asarray(obs.cam_pose, jnp.float32), camera,
+                                   radius=float(plant.berry_radius)), np.float64)
 
 
 def harvest(plant: PlantScene, library: ProMPLibrary, scheduler: Scheduler, *, key: jax.Array,
@@ -262,7 +265,7 @@ def harvest(plant: PlantScene, library: ProMPLibrary, scheduler: Scheduler, *, k
         num_valid=plan.num_valid, num_samples=plan.num_samples,
         final_distance=float(plan.result["final_distance"][best]),
         true_goal_distance=float(np.linalg.norm(
-            np.asarray(K.forward_kinematics(jnp.asarray(plan.result["final_q"][best])))
+            np.asarray(_fk(jnp.asarray(plan.result["final_q"][best])))
             - pregrasp_goal(plant.berries[berry])[0])),
         min_clearance_plant=float(plan.result["min_clearance_plant"][best]),
         occlusion=int(plan_obs.scene.occlusion[det]))

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -26,6 +27,12 @@ from jaxpick.sim._scene import PlantScene
 LEAF_OCCLUSION = 0.09  # as jaxpick.data.synthetic.SyntheticConfig
 BERRY_OCCLUSION = 0.45
 _GRID = (np.arange(6) + 0.5) / 6  # 6 x 6 points per box for the leaf coverage
+
+# Jitted once per camera (CameraParams hash by identity): eager JAX launches one kernel per op,
+# which dominated a Pick-One round on a GPU.
+_camera_pose = jax.jit(camera_pose, static_argnums=1)
+_project = jax.jit(project, static_argnums=2)
+_fk = jax.jit(K.forward_kinematics)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -64,7 +71,7 @@ def view_configuration(points, q_home=None) -> np.ndarray:
   """
   q_home = np.asarray(_model.HOME_Q if q_home is None else q_home, np.float32)
   centre = np.asarray(points, np.float64).reshape(-1, 3).mean(0)
-  eye = np.asarray(K.forward_kinematics(jnp.asarray(q_home)), np.float64)
+  eye = np.asarray(_fk(jnp.asarray(q_home)), np.float64)
   axis = centre - eye
   if np.linalg.norm(axis) < 1e-6:
     raise ValueError("view_configuration: the point to look at is at the camera")
@@ -86,7 +93,9 @@ def _leaf_cover(boxes, depth, plant, cam_pose, params):
   if n == 0 or len(plant.leaves) == 0:
     return np.zeros(n)
   ends = plant.leaves.reshape(-1, 3)
-  uv, z = (np.asarray(x, np.float64) for x in project(jnp.asarray(ends), cam_pose, params))
+  uv, z = (np.asarray(x, np.float64)
+           for x in _project(jnp.asarray(ends, jnp.float32), jnp.asarray(cam_pose, jnp.float32),
+                             params))
   uv, z = uv.reshape(-1, 2, 2), z.reshape(-1, 2)
   ok = (z > 1e-3).all(1)
   radius_px = params.fx * plant.leaf_radius / np.maximum(z.min(1), 1e-3)
@@ -128,8 +137,10 @@ def observe(plant: PlantScene, *, present=None, ripe=None, q_view=None,
   if q_view is None:
     q_view = view_configuration(plant.berries[present] if present.any() else plant.berries)
   q_view = np.asarray(q_view, np.float64)
-  cam = np.asarray(camera_pose(jnp.asarray(q_view, jnp.float32), camera), np.float64)
-  uv, z = (np.asarray(x, np.float64) for x in project(jnp.asarray(plant.berries), cam, camera))
+  cam = np.asarray(_camera_pose(jnp.asarray(q_view, jnp.float32), camera), np.float64)
+  uv, z = (np.asarray(x, np.float64)
+           for x in _project(jnp.asarray(plant.berries, jnp.float32),
+                             jnp.asarray(cam, jnp.float32), camera))
   half = camera.fx * plant.berry_radius / np.maximum(z, 1e-6)
   inside = ((z > 0.05) & (uv[:, 0] >= 0) & (uv[:, 0] < camera.width) & (uv[:, 1] >= 0)
             & (uv[:, 1] < camera.height))

@@ -26,6 +26,7 @@ from jaxpick.sim._scene import PlantScene
 
 DEFAULT_STANDOFF = 0.07  # m: pre-grasp distance in front of the berry (the demos use 6-8 cm)
 DEFAULT_STEPS = 200      # control steps at 30 Hz (6.7 s)
+_approach = jax.jit(_demos.approach_direction)
 COND_NOISE = 1e-6        # rad^2: via-point variance of the conditioning
 START_MARGIN = 2e-3      # rad: the conditioned start is kept this far inside the joint limits
 
@@ -156,7 +157,7 @@ def pregrasp_goal(berry, standoff: float = DEFAULT_STANDOFF) -> tuple[np.ndarray
   """``(goal, approach)``: the tcp goal ``standoff`` in front of ``berry`` along the approach
   axis of the demonstrations (from the base, tilted 0.40 rad down), both (3,)."""
   berry = np.asarray(berry, np.float64)
-  a = np.asarray(_demos.approach_direction(jnp.asarray(berry, jnp.float32), jnp.zeros(2)),
+  a = np.asarray(_approach(jnp.asarray(berry, jnp.float32), jnp.zeros(2, jnp.float32)),
                  np.float64)
   a = a / np.linalg.norm(a)
   return berry - standoff * a, a

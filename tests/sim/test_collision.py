@@ -19,6 +19,12 @@ def scene_model(menagerie):
   return sc, xml, sim.load_model(xml)
 
 
+
+def _tol():
+  """float32 on CPU: 2e-5 m. On a GPU, XLA's TF32 matmuls in the forward kinematics cost
+  another ~1e-5 m (measured 2.3e-5 on an H100)."""
+  return 2e-5 if jax.default_backend() == "cpu" else 1e-4
+
 def _brute(p0, p1, q0, q1, n=401):
   s = np.linspace(0, 1, n)
   a = p0 + s[:, None] * (p1 - p0)
@@ -53,6 +59,7 @@ def test_clearances_match_mj_geom_distance(scene_model):
   qs = np.clip(np.array([0.1, 0.45, 0.1, -1.7, -0.05, 3.0, 0.65]) + rng.normal(0, 0.25, (12, 7)),
                lo, hi)
   fn = jax.jit(jax.vmap(lambda q: C.clearances(q, geom)))
+  tol = _tol()
   out = jax.tree.map(np.asarray, fn(jnp.asarray(qs, jnp.float32)))
   gid = {n: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, n)
          for n in geom.arm_names + geom.env_names}
@@ -64,12 +71,12 @@ def test_clearances_match_mj_geom_distance(scene_model):
     for p, (i, j) in enumerate(geom.plant_pairs):
       ref = mujoco.mj_geomDistance(m, d, gid[geom.arm_names[i]], gid[geom.env_names[j]], 10.0,
                                    fromto)
-      np.testing.assert_allclose(out["plant"][k, p], ref, atol=2e-5)
+      np.testing.assert_allclose(out["plant"][k, p], ref, atol=tol)
       n_pen += ref < 0
     for p, (i, j) in enumerate(geom.self_pairs):
       ref = mujoco.mj_geomDistance(m, d, gid[geom.arm_names[i]], gid[geom.arm_names[j]], 10.0,
                                    fromto)
-      np.testing.assert_allclose(out["self"][k, p], ref, atol=2e-5)
+      np.testing.assert_allclose(out["self"][k, p], ref, atol=tol)
   assert n_pen > 0  # the test visits penetrating pairs, not only far ones
 
 
@@ -85,5 +92,5 @@ def test_floor_clearance(scene_model):
   ref = [mujoco.mj_geomDistance(m, d, floor, mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM,
                                                               geom.arm_names[i]), 10.0, np.zeros(6))
          for i in geom.floor_geoms]
-  np.testing.assert_allclose(c["floor"], ref, atol=2e-5)
+  np.testing.assert_allclose(c["floor"], ref, atol=_tol())
   assert float(jnp.min(c["self"])) > 0  # the home pose is free of self-contact
