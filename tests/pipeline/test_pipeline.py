@@ -170,3 +170,21 @@ def test_harvest_rejects_bad_schedulers_and_modes(library):
                      num_samples=2, num_steps=60, backend="mujoco")
   with pytest.raises(ValueError, match="unknown heuristic"):
     pipeline.heuristic_scheduler("nearest")
+
+
+def test_harvest_report_writes_json_and_pictures(tmp_path, library):
+  import json
+
+  from jaxpick.pipeline import report
+  rep = report.harvest_report(tmp_path, library=library, clusters=(0,), schedulers=("min_max",),
+                              modes=("pick_all",), num_samples=2, backend="mujoco",
+                              verbose=False)
+  on_disk = json.loads((tmp_path / "report.json").read_text())
+  assert on_disk["table"] == rep["table"]
+  row = rep["table"]["min_max/pick_all"]
+  assert row["ripe"] == 20 and row["attempts"] == 20 and 0 <= row["picked"] <= 20
+  picks = rep["runs"]["min_max/pick_all"]["0"]["picks"]
+  assert len(picks) == 20 and {p["berry"] for p in picks} == set(range(20))
+  assert (tmp_path / "harvest_min_max_pick_all.png").stat().st_size > 10_000
+  text = report.format_harvest_report(rep)
+  assert "min_max/pick_all" in text and f"{row['picked']}/20" in text
