@@ -22,7 +22,8 @@ import numpy as np
 
 from jaxpick.data.scene import Scene
 from jaxpick.pipeline._observe import Observation, observe, view_configuration
-from jaxpick.pipeline._reach import DEFAULT_STEPS, ProMPLibrary, ReachPlan, plan_reach, pregrasp_goal
+from jaxpick.pipeline._reach import (DEFAULT_STEPS, ProMPLibrary, ReachPlan, plan_reach,
+                                     pregrasp_goal)
 from jaxpick.sim import _kinematics as K
 from jaxpick.sim import _model, _validate
 from jaxpick.sim._camera import CameraParams, box_to_target

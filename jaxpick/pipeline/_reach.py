@@ -21,7 +21,7 @@ import numpy as np
 from jaxpick import promp
 from jaxpick.promp import _io
 from jaxpick.promp.report import group_demos
-from jaxpick.sim import _demos, _kinematics as K, _model, _validate
+from jaxpick.sim import _demos, _kinematics as K, _validate
 from jaxpick.sim._scene import PlantScene
 
 DEFAULT_STANDOFF = 0.07  # m: pre-grasp distance in front of the berry (the demos use 6-8 cm)
@@ -109,7 +109,8 @@ def fit_library(demos: dict, *, min_demos: int = 3) -> ProMPLibrary:
   if not kept:
     raise ValueError(f"fit_library: no target has min_demos={min_demos} or more demonstrations")
   return ProMPLibrary(goals=np.stack(goals), berries=np.stack(berries), mean=np.stack(means),
-                      cov=np.stack(covs), q_end=np.stack(ends), q_start=np.stack(starts), num_demos=np.array(counts),
+                      cov=np.stack(covs), q_end=np.stack(ends), q_start=np.stack(starts),
+                      num_demos=np.array(counts),
                       keys=kept)
 
 
@@ -208,7 +209,7 @@ def plan_reach(library: ProMPLibrary, berry, *, q_start, key: jax.Array,
   trajs = trajs + fade[None, :, None] * (q_start - trajs[:, :1])
   trajs = trajs.astype(np.float32)
   finite = np.isfinite(trajs).all(axis=(1, 2))
-  trajs = np.where(finite[:, None, None], trajs, trajs[:1] if finite[0] else q0[None, None])
+  trajs = np.where(finite[:, None, None], trajs, trajs[:1] if finite[0] else q_start[None, None])
   res = _validate.validate(trajs, np.repeat(goal[None], len(trajs), 0), scene=plant,
                            thresholds=thresholds, backend=backend, removed=removed).as_numpy()
   ok = res["success"] & finite

@@ -93,7 +93,8 @@ def load_or_make_demos(demos=None, *, key: jax.Array | None = None) -> tuple[dic
 
 
 def harvest_report(out_dir="runs/harvest", *, demos=None, library: ProMPLibrary | None = None,
-                   clusters: Sequence[int] = (0, 1, 2, 3, 4), schedulers: Sequence[str] = HEURISTICS,
+                   clusters: Sequence[int] = (0, 1, 2, 3, 4),
+                   schedulers: Sequence[str] = HEURISTICS,
                    gat_checkpoint=None, modes: Sequence[str] = MODES, seed: int = 0,
                    num_samples: int = 16, pixel_noise: float = 2.0, depth_noise: float = 0.005,
                    backend: str = "auto", view: str = "look_at", verbose: bool = True) -> dict:
@@ -179,7 +180,8 @@ def format_harvest_report(rep: dict) -> str:
            f"{'max goal err':>12} {'seconds':>8}"]
   for run, r in rep["table"].items():
     lines.append(f"{run:>18} {r['picked']:>4}/{r['ripe']:<3} {r['attempts']:>8} "
-                 f"{r['valid_sample_fraction']:>13.3f} {r['max_true_goal_distance_m'] * 1e3:>9.1f} mm"
+                 f"{r['valid_sample_fraction']:>13.3f} "
+                 f"{r['max_true_goal_distance_m'] * 1e3:>9.1f} mm"
                  f" {r['seconds']:>8.1f}")
   lines.append(f"{rep['seconds']:.1f} s in all; plots: {', '.join(rep['plots'])}")
   return "\n".join(lines)
