@@ -5,7 +5,8 @@ Public API (see ``docs/pipeline.md``):
 - observing a simulated plant: :func:`observe` (the detections as a
   :class:`jaxpick.data.Scene`, with depths and occlusion labels), :class:`Observation`,
   :func:`view_configuration`
-- reaching: :func:`fit_library` / :class:`ProMPLibrary` (one ProMP per demonstrated target),
+- reaching: :func:`fit_library` / :class:`ProMPLibrary` (one ProMP per demonstrated target;
+  :func:`library_from_distributions` for predicted ones, e.g. a deep ProMP's),
   :func:`pregrasp_goal`, :func:`plan_reach` / :class:`ReachPlan` (goal-conditioned samples,
   validated in simulation, the best valid one)
 - harvesting: :func:`harvest` (Pick-One or Pick-All) / :class:`HarvestResult`,
@@ -18,11 +19,12 @@ from jaxpick.pipeline._harvest import (MODES, HarvestResult, PickRecord, Schedul
                                        heuristic_scheduler)
 from jaxpick.pipeline._observe import Observation, observe, view_configuration
 from jaxpick.pipeline._reach import (DEFAULT_STANDOFF, DEFAULT_STEPS, ProMPLibrary, ReachPlan,
-                                     fit_library, plan_reach, pregrasp_goal)
+                                     fit_library, library_from_distributions, plan_reach,
+                                     pregrasp_goal)
 
 __all__ = [
     "MODES", "HarvestResult", "PickRecord", "Scheduler", "compare_modes", "gat_scheduler",
     "harvest", "heuristic_scheduler", "Observation", "observe", "view_configuration",
     "DEFAULT_STANDOFF", "DEFAULT_STEPS", "ProMPLibrary", "ReachPlan", "fit_library",
-    "plan_reach", "pregrasp_goal",
+    "plan_reach", "pregrasp_goal", "library_from_distributions",
 ]

@@ -114,6 +114,30 @@ def fit_library(demos: dict, *, min_demos: int = 3) -> ProMPLibrary:
                       keys=kept)
 
 
+def library_from_distributions(goals, mean, cov, *, berries=None, keys=None) -> ProMPLibrary:
+  """A :class:`ProMPLibrary` of given weight distributions (e.g. a deep ProMP's predictions
+  for these goals, :mod:`jaxpick.promp.deep`), one per goal.
+
+  Args:
+    goals: (G, 3) pre-grasp goals; mean: (G, D*B); cov: (G, D*B, D*B).
+    berries: (G, 3) optional berry positions (default: the goals).
+    keys: optional labels (default 0..G-1).
+  """
+  goals = np.asarray(goals, np.float64).reshape(-1, 3)
+  mean, cov = np.asarray(mean, np.float64), np.asarray(cov, np.float64)
+  g = len(goals)
+  if mean.ndim != 2 or mean.shape[0] != g or cov.shape != (g,) + mean.shape[1:] * 2:
+    raise ValueError(f"library_from_distributions: need mean (G, K) and cov (G, K, K) for "
+                     f"G = {g} goals, got {mean.shape} and {cov.shape}")
+  b = mean.shape[1] // 7
+  ends = promp.basis_matrix_np(phase=np.array([0.0, 1.0]), num_basis=b)  # (2, B)
+  q = np.einsum("sb,gdb->gsd", ends, mean.reshape(g, 7, b))
+  return ProMPLibrary(goals=goals, berries=goals if berries is None else np.asarray(berries),
+                      mean=mean, cov=cov, q_end=q[:, 1], q_start=q[:, 0],
+                      num_demos=np.zeros(g, np.int64),
+                      keys=list(range(g)) if keys is None else list(keys))
+
+
 @dataclasses.dataclass(frozen=True, eq=False)
 class ReachPlan:
   """The outcome of :func:`plan_reach` for one berry.

@@ -3,7 +3,9 @@
 Basis and regression (:func:`basis_matrix`, :func:`fit_weights`), weight and trajectory
 distributions with joint coupling, sampling, rank-k compression, conditioning on via-points,
 the research group's JSON format with corrupt-entry detection, and
-:func:`gaussian_kl` (with Cholesky and diagonal variants). See ``docs/promp.md``.
+:func:`gaussian_kl` (with Cholesky and diagonal variants). The deep ProMP (a network from
+target features to a weight distribution, trained with the trajectory KL) is in
+:mod:`jaxpick.promp.deep`. See ``docs/promp.md``.
 
 References:
   Paraschos, Daniel, Peters, Neumann (2013), "Probabilistic Movement Primitives", NeurIPS.

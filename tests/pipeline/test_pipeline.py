@@ -188,3 +188,12 @@ def test_harvest_report_writes_json_and_pictures(tmp_path, library):
   assert (tmp_path / "harvest_min_max_pick_all.png").stat().st_size > 10_000
   text = report.format_harvest_report(rep)
   assert "min_max/pick_all" in text and f"{row['picked']}/20" in text
+
+
+def test_library_from_distributions_matches_the_fitted_library(library):
+  lib2 = pipeline.library_from_distributions(library.goals, library.mean, library.cov)
+  np.testing.assert_allclose(lib2.q_end, library.q_end, atol=1e-9)
+  np.testing.assert_allclose(lib2.q_start, library.q_start, atol=1e-9)
+  assert lib2.nearest(library.goals[3]) == 3
+  with pytest.raises(ValueError, match="library_from_distributions"):
+    pipeline.library_from_distributions(library.goals[:2], library.mean, library.cov)
