@@ -5,7 +5,7 @@ Usage:
   python scripts/harvest.py [--out runs/harvest] [--clusters 0 1 2 3 4]
       [--schedulers min_max easiness] [--gat runs/gat] [--modes pick_one pick_all]
       [--demos runs/demos/demos.npz] [--samples 16] [--pixel-noise 2] [--depth-noise 0.005]
-      [--view look_at|home] [--backend auto|mjx|mujoco]
+      [--view look_at|home] [--backend auto|mjx|mujoco] [--dense]
 
 Writes ``<out>/report.json`` and one picture per scheduler and mode (the first cluster); prints
 a table. The work is done by :func:`jaxpick.pipeline.report.harvest_report`.
@@ -19,7 +19,7 @@ sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 
 
 def main(argv=None):
-  from jaxpick.pipeline.report import HEURISTICS, format_harvest_report, harvest_report
+  from jaxpick.pipeline.report import DENSE, HEURISTICS, format_harvest_report, harvest_report
   ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
   ap.add_argument("--out", default="runs/harvest")
   ap.add_argument("--clusters", type=int, nargs="+", default=[0, 1, 2, 3, 4])
@@ -35,6 +35,8 @@ def main(argv=None):
   ap.add_argument("--view", default="look_at", choices=["look_at", "home"])
   ap.add_argument("--backend", default="auto", choices=["auto", "mjx", "mujoco"])
   ap.add_argument("--seed", type=int, default=0)
+  ap.add_argument("--dense", action="store_true",
+                  help="denser, deeper plants whose berries hide each other (report.DENSE)")
   a = ap.parse_args(argv)
   bad = set(a.schedulers) - set(HEURISTICS)
   if bad:
@@ -44,7 +46,7 @@ def main(argv=None):
   rep = harvest_report(a.out, demos=a.demos, clusters=a.clusters, schedulers=a.schedulers,
                        gat_checkpoint=a.gat, modes=a.modes, seed=a.seed, num_samples=a.samples,
                        pixel_noise=a.pixel_noise, depth_noise=a.depth_noise,
-                       backend=a.backend, view=a.view)
+                       backend=a.backend, view=a.view, plant_kwargs=DENSE if a.dense else None)
   print(format_harvest_report(rep))
   print(f"report: {a.out}/report.json")
   return rep

@@ -23,6 +23,9 @@ from jaxpick.pipeline._harvest import (MODES, HarvestResult, gat_scheduler, harv
 from jaxpick.pipeline._reach import ProMPLibrary, fit_library
 
 HEURISTICS = ("min_max", "easiness")
+DENSE = {"min_spacing": 0.031, "depth_range": 0.06, "spread": 0.6}
+"""``make_cluster`` arguments of the dense plants: berries almost touching, 12 cm deep, in
+60 % of the patch, so that they hide each other from the camera."""
 
 
 def plot_harvest(result: HarvestResult, plant, path: str | os.PathLike, *,
@@ -97,7 +100,8 @@ def harvest_report(out_dir="runs/harvest", *, demos=None, library: ProMPLibrary 
                    schedulers: Sequence[str] = HEURISTICS,
                    gat_checkpoint=None, modes: Sequence[str] = MODES, seed: int = 0,
                    num_samples: int = 16, pixel_noise: float = 2.0, depth_noise: float = 0.005,
-                   backend: str = "auto", view: str = "look_at", verbose: bool = True) -> dict:
+                   backend: str = "auto", view: str = "look_at", plant_kwargs=None,
+                   verbose: bool = True) -> dict:
   """Harvests each simulated plant with each scheduler in each mode; writes JSON and PNGs.
 
   Args:
@@ -114,6 +118,7 @@ def harvest_report(out_dir="runs/harvest", *, demos=None, library: ProMPLibrary 
     pixel_noise, depth_noise: detector noise (px, m; see :func:`jaxpick.pipeline.harvest`).
     backend: validation backend.
     view: ``"look_at"`` or ``"home"``.
+    plant_kwargs: extra :func:`jaxpick.sim.make_cluster` arguments (e.g. :data:`DENSE`).
     verbose: print a line per run.
 
   Returns:
@@ -133,7 +138,7 @@ def harvest_report(out_dir="runs/harvest", *, demos=None, library: ProMPLibrary 
   root = jax.random.key(seed)
   runs, plots = {}, []
   for c in clusters:
-    plant = sim.make_cluster(c)
+    plant = sim.make_cluster(c, **(plant_kwargs or {}))
     for name, fn in fns.items():
       for mode in modes:
         res = harvest(plant, library, fn, key=jax.random.fold_in(root, c), mode=mode,
@@ -164,7 +169,8 @@ def harvest_report(out_dir="runs/harvest", *, demos=None, library: ProMPLibrary 
   rep = {"backend": jax.default_backend(), "device": str(jax.devices()[0]),
          "demos": where, "library_targets": len(library), "clusters": list(clusters),
          "num_samples": num_samples, "pixel_noise_px": pixel_noise,
-         "depth_noise_m": depth_noise, "view": view, "table": table, "runs": runs,
+         "depth_noise_m": depth_noise, "view": view, "plant_kwargs": plant_kwargs or {},
+         "table": table, "runs": runs,
          "plots": plots, "seconds": round(time.perf_counter() - t0, 1)}
   (out / "report.json").write_text(json.dumps(rep, indent=1))
   return rep
@@ -175,7 +181,8 @@ def format_harvest_report(rep: dict) -> str:
   lines = [f"backend {rep['backend']} ({rep['device']}); ProMP library: "
            f"{rep['library_targets']} targets ({rep['demos']}); clusters {rep['clusters']}; "
            f"{rep['num_samples']} samples per reach; detector noise {rep['pixel_noise_px']} px, "
-           f"{rep['depth_noise_m'] * 1e3:.1f} mm; view {rep['view']}",
+           f"{rep['depth_noise_m'] * 1e3:.1f} mm; view {rep['view']}"
+           + (f"; plants {rep['plant_kwargs']}" if rep.get("plant_kwargs") else ""),
            f"{'scheduler/mode':>18} {'picked':>8} {'attempts':>8} {'valid samples':>13} "
            f"{'max goal err':>12} {'seconds':>8}"]
   for run, r in rep["table"].items():

@@ -65,27 +65,46 @@ def approach_direction(points: np.ndarray) -> np.ndarray:
   return d / np.linalg.norm(d, axis=-1, keepdims=True)
 
 
-def make_cluster(cluster_id: int, n_berries: int = 20) -> PlantScene:
+def make_cluster(cluster_id: int, n_berries: int = 20, *, min_spacing: float = 0.035,
+                 depth_range: float = 0.02, spread: float = 1.0,
+                 front_leaves: int = 0) -> PlantScene:
   """One of the five fixed cluster configurations used for the demonstrations.
 
   Berries are spread over a roughly 0.2 x 0.2 m patch in front of the robot (x 0.68-0.78 m),
-  at least 3.5 cm apart, hanging 5-25 cm under a bar.
+  at least 3.5 cm apart, hanging 5-25 cm under a bar. The defaults are the demonstrations'
+  plants; the keyword arguments make denser, deeper plants with leaves in front (the berries
+  then hide each other from the camera), for harvesting experiments.
 
   Args:
     cluster_id: 0..4; each id is a fixed layout (NumPy generator seeded by the id).
     n_berries: berries in the cluster.
+    min_spacing: smallest distance between berry centres, m (>= 2 radii = 0.03 keeps them
+      apart).
+    depth_range: half-range of the berries' x (depth from the robot) around the centre, m.
+    spread: scale of the patch's y and z extent.
+    front_leaves: leaves added in front of the berries (towards the robot).
   """
   if not 0 <= cluster_id < N_CLUSTERS:
     raise ValueError(f"cluster_id must be in [0, {N_CLUSTERS}), got {cluster_id}")
+  if min_spacing < 2 * BERRY_RADIUS or depth_range < 0 or spread <= 0 or front_leaves < 0:
+    raise ValueError(f"make_cluster: need min_spacing >= {2 * BERRY_RADIUS}, depth_range >= 0, "
+                     f"spread > 0, front_leaves >= 0; got {min_spacing}, {depth_range}, "
+                     f"{spread}, {front_leaves}")
   rng = np.random.default_rng(1000 + cluster_id)
   centres = np.array([[0.80, 0.05, 0.50], [0.78, 0.22, 0.55], [0.80, -0.12, 0.47],
                       [0.76, 0.12, 0.42], [0.79, -0.02, 0.58]])
   c = centres[cluster_id]
   berries = []
-  while len(berries) < n_berries:
-    p = c + rng.uniform([-0.02, -0.11, -0.09], [0.02, 0.11, 0.09])
-    if all(np.linalg.norm(p - b) > 0.035 for b in berries):
+  half = np.array([depth_range, 0.11 * spread, 0.09 * spread])
+  for _ in range(100_000):
+    if len(berries) == n_berries:
+      break
+    p = c + rng.uniform(-half, half)
+    if all(np.linalg.norm(p - b) > min_spacing for b in berries):
       berries.append(p)
+  else:
+    raise ValueError(f"make_cluster: could not place {n_berries} berries {min_spacing} m apart "
+                     f"in the patch (got {len(berries)}); lower n_berries or min_spacing")
   berries = np.array(berries)
   bar_z = c[2] + 0.20
   bar_x = c[0] + 0.06
@@ -98,6 +117,10 @@ def make_cluster(cluster_id: int, n_berries: int = 20) -> PlantScene:
     a = np.array([bar_x + rng.uniform(0.02, 0.06), c[1] + rng.uniform(-0.15, 0.15),
                   bar_z + rng.uniform(-0.05, 0.03)])
     leaves.append([a, a + rng.uniform([-0.01, -0.06, -0.03], [0.01, 0.06, 0.03])])
+  for _ in range(front_leaves):  # in front of the berries, at berry height
+    a = np.array([c[0] - depth_range - rng.uniform(0.03, 0.05),
+                  c[1] + rng.uniform(-0.1, 0.1) * spread, c[2] + rng.uniform(-0.08, 0.08) * spread])
+    leaves.append([a, a + rng.uniform([-0.01, -0.05, -0.03], [0.01, 0.05, 0.03])])
   pole_y = c[1] - 0.30
   support = np.array([[[bar_x + 0.03, pole_y, 0.0], [bar_x + 0.03, pole_y, bar_z]],
                       [[bar_x + 0.03, pole_y, bar_z], [bar_x + 0.03, c[1] + 0.25, bar_z]]])

@@ -73,3 +73,20 @@ def test_fit_capsule_contains_points(points):
   d = p1 - p0
   s = np.clip((points - p0) @ d / max(d @ d, 1e-12), 0, 1)
   assert np.linalg.norm(points - (p0 + s[:, None] * d), axis=1).max() <= r + 1e-9
+
+
+def test_make_cluster_density_options():
+  base = sim.make_cluster(2)
+  np.testing.assert_array_equal(base.berries, sim.make_cluster(2, min_spacing=0.035,
+                                                               depth_range=0.02).berries)
+  dense = sim.make_cluster(2, min_spacing=0.031, depth_range=0.06, spread=0.6, front_leaves=3)
+  d = np.linalg.norm(dense.berries[:, None] - dense.berries[None], axis=-1)
+  assert d[~np.eye(20, dtype=bool)].min() > 0.031
+  assert np.ptp(dense.berries[:, 0]) > np.ptp(base.berries[:, 0])  # deeper
+  assert np.ptp(dense.berries[:, 1]) < np.ptp(base.berries[:, 1])  # narrower
+  assert len(dense.leaves) == len(base.leaves) + 3
+  assert np.all(dense.leaves[-3:, :, 0].max(1) < dense.berries[:, 0].min())  # in front
+  with pytest.raises(ValueError, match="min_spacing"):
+    sim.make_cluster(0, min_spacing=0.02)
+  with pytest.raises(ValueError, match="could not place"):
+    sim.make_cluster(0, n_berries=200, spread=0.3)
