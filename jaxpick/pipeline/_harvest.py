@@ -21,10 +21,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxpick.data.scene import Scene
-from jaxpick.pipeline._observe import Observation, observe, view_configuration
+from jaxpick.pipeline._observe import Observation, _fk, observe, view_configuration
 from jaxpick.pipeline._reach import (DEFAULT_STEPS, ProMPLibrary, ReachPlan, plan_reach,
                                      pregrasp_goal)
-from jaxpick.sim import _kinematics as K
 from jaxpick.sim import _model, _validate
 from jaxpick.sim._camera import CameraParams, box_to_target
 from jaxpick.sim._scene import PlantScene
@@ -33,7 +32,6 @@ Scheduler = Callable[[Scene], np.ndarray]
 """Maps a scene to an order: indices into ``scene.boxes`` of its ripe berries, first first."""
 MODES = ("pick_one", "pick_all")
 _box_to_target = jax.jit(box_to_target, static_argnums=3, static_argnames=("radius",))
-_fk = jax.jit(K.forward_kinematics)
 VIEWS = ("home", "look_at")
 
 

@@ -20,15 +20,13 @@ import numpy as np
 
 from jaxpick import promp
 from jaxpick.promp import _io
-from jaxpick.promp.report import group_demos
+from jaxpick.promp.report import DEFAULT_COND_NOISE, START_MARGIN, group_demos
 from jaxpick.sim import _demos, _kinematics as K, _validate
 from jaxpick.sim._scene import PlantScene
 
 DEFAULT_STANDOFF = 0.07  # m: pre-grasp distance in front of the berry (the demos use 6-8 cm)
 DEFAULT_STEPS = 200      # control steps at 30 Hz (6.7 s)
 _approach = jax.jit(_demos.approach_direction)
-COND_NOISE = 1e-6        # rad^2: via-point variance of the conditioning
-START_MARGIN = 2e-3      # rad: the conditioned start is kept this far inside the joint limits
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -170,14 +168,6 @@ class ReachPlan:
   result: dict
 
 
-@functools.partial(jax.jit, static_argnames=("num_samples",))
-def _conditioned(mean, cov, q_goal, q_start, phi, key, *, num_samples):
-  dist = promp.WeightDistribution(mean, cov)
-  dist = promp.condition(promp.condition(dist, 1.0, q_goal, COND_NOISE), 0.0, q_start, COND_NOISE)
-  return (promp.trajectory_mean(dist, phi),
-          promp.sample_trajectories(dist, phi, num_samples, key=key))
-
-
 def pregrasp_goal(berry, standoff: float = DEFAULT_STANDOFF) -> tuple[np.ndarray, np.ndarray]:
   """``(goal, approach)``: the tcp goal ``standoff`` in front of ``berry`` along the approach
   axis of the demonstrations (from the base, tilted 0.40 rad down), both (3,)."""
@@ -225,9 +215,9 @@ def plan_reach(library: ProMPLibrary, berry, *, q_start, key: jax.Array,
   phase = np.linspace(0.0, 1.0, num_steps)
   phi = promp.basis_matrix_np(phase=phase)
   with jax.enable_x64(True):  # the weight covariances need float64 (docs/promp.md)
-    mean_traj, samples = _conditioned(jnp.asarray(library.mean[g]), jnp.asarray(library.cov[g]),
-                                      jnp.asarray(q_goal), jnp.asarray(q0), jnp.asarray(phi),
-                                      key, num_samples=num_samples)
+    mean_traj, samples = promp.sample_between(
+        library.distribution(g), jnp.asarray(q0), jnp.asarray(q_goal), jnp.asarray(phi),
+        num_samples, key=key, noise=DEFAULT_COND_NOISE)
     trajs = np.concatenate([np.asarray(mean_traj)[None], np.asarray(samples)], 0)
   fade = 1.0 - np.asarray(_demos.min_jerk(jnp.asarray(phase)), np.float64)
   trajs = trajs + fade[None, :, None] * (q_start - trajs[:, :1])

@@ -17,6 +17,7 @@ References:
 
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
 import jax
@@ -331,3 +332,21 @@ def condition(dist: WeightDistribution, phase: float | jax.Array, q_star: jax.Ar
   mean = dist.mean + s_psi @ cho_solve(cf, q_star - psi.T @ dist.mean)
   cov = dist.cov - s_psi @ cho_solve(cf, s_psi.T)
   return WeightDistribution(mean, 0.5 * (cov + cov.T))
+
+
+@functools.partial(jax.jit, static_argnames=("num_samples",))
+def sample_between(dist: WeightDistribution, q_start: jax.Array, q_goal: jax.Array,
+                   phi: jax.Array, num_samples: int, *, key: jax.Array,
+                   noise: float | jax.Array = 1e-6) -> tuple[jax.Array, jax.Array]:
+  """Mean and samples of a ProMP conditioned to start at ``q_start`` and end at ``q_goal``.
+
+  :func:`condition` at phase 1 on ``q_goal``, then at phase 0 on ``q_start``, both with
+  via-point variance ``noise``; then :func:`trajectory_mean` and :func:`sample_trajectories`
+  on ``phi``. Use float64 for weight covariances fitted to demonstrations (their float32
+  copies are not positive semi-definite, and the conditioning then gives NaN).
+
+  Returns:
+    ``(mean (T, D), samples (num_samples, T, D))``.
+  """
+  c = condition(condition(dist, 1.0, q_goal, noise), 0.0, q_start, noise)
+  return trajectory_mean(c, phi), sample_trajectories(c, phi, num_samples, key=key)

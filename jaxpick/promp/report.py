@@ -35,10 +35,11 @@ import numpy as np
 from jaxpick.promp import _io
 from jaxpick.promp._basis import basis_functions, basis_matrix, basis_matrix_np
 from jaxpick.promp._distributions import (WeightDistribution, condition,
-                                          fit_weight_distribution, sample_trajectories,
+                                          fit_weight_distribution, sample_between,
+                                          sample_trajectories,
                                           trajectory_mean, trajectory_step_cov)
 from jaxpick.promp._kl import gaussian_kl
-from jaxpick.promp._regression import fit_weights, reconstruct, resample_to_phase
+from jaxpick.promp._regression import fit_weights, resample_to_phase
 
 JOINT_NAMES = tuple(f"q{i}" for i in range(1, 8))
 DEFAULT_COND_NOISE = 1e-6  # rad^2 via-point variance used for conditioning in the report
@@ -311,14 +312,6 @@ VALIDATE_SAMPLES = 8
 START_MARGIN = 2e-3  # rad: the conditioned start is kept this far inside the joint limits
 
 
-@functools.partial(jax.jit, static_argnames=("num_samples",))
-def _conditioned_samples(dist, q_goal, q_start, phi, key, *, num_samples):
-  """Samples of one target's ProMP conditioned on ``q_start`` at phase 0 and ``q_goal`` at 1."""
-  c = condition(condition(dist, 1.0, q_goal, DEFAULT_COND_NOISE), 0.0, q_start,
-                DEFAULT_COND_NOISE)
-  return sample_trajectories(c, phi, num_samples, key=key), trajectory_mean(c, phi)
-
-
 def _outcome(out, shape):
   """``(success, score)`` arrays of ``shape`` from a validate hook's result."""
   score = None
@@ -376,8 +369,9 @@ def _validate(full, index, targets, validate_fn, key, num_samples, num_steps,
       phi64 = f64(phi)
       src = full if full_cond is None else full_cond
       for i in range(g):
-        y, mu = _conditioned_samples(jax.tree.map(lambda x: f64(x[i]), src), f64(q_goal[i]),
-                                     f64(q_start[i]), phi64, kc[i], num_samples=num_samples)
+        mu, y = sample_between(jax.tree.map(lambda x: f64(x[i]), src), f64(q_start[i]),
+                               f64(q_goal[i]), phi64, num_samples, key=kc[i],
+                               noise=DEFAULT_COND_NOISE)
         cs.append(np.asarray(y, np.float32))
         cm.append(np.asarray(mu, np.float32))
     cond = np.concatenate([np.stack(cm)[:, None], np.stack(cs)], axis=1)  # (G, 1 + S, T, D)
@@ -577,22 +571,23 @@ def _plot_demo_set(out_dir, name, q_grid, mask, full, blk, ll_f, ll_b, ok, num_s
 # Entry point.
 
 
-def default_validate_fn():
-  """``jaxpick.sim.validate`` when the simulation package provides it, else ``None``."""
+def _sim_function(name: str):
+  """``jaxpick.sim.<name>`` when the simulation package provides it, else ``None``."""
   try:
     from jaxpick import sim
   except ImportError:
     return None
-  return getattr(sim, "validate", None)
+  return getattr(sim, name, None)
+
+
+def default_validate_fn():
+  """``jaxpick.sim.validate`` when the simulation package provides it, else ``None``."""
+  return _sim_function("validate")
 
 
 def default_goal_config_fn():
   """``jaxpick.sim.goal_configuration`` when the simulation package provides it, else ``None``."""
-  try:
-    from jaxpick import sim
-  except ImportError:
-    return None
-  return getattr(sim, "goal_configuration", None)
+  return _sim_function("goal_configuration")
 
 
 def promp_report(data_dir=None, demos=None, out_dir="runs/promp", *, seed: int = 0,
