@@ -1,13 +1,20 @@
 #!/usr/bin/env python
 """Trains the GAT scheduler (thin wrapper over ``jaxpick.train.train_and_evaluate``).
 
-With no arguments it trains the default model (``configs/default.json``), an ensemble of 5
-seeds, on the bundled real data into ``runs/gat`` (members in ``runs/gat/model_k``), choosing
-each member's checkpoint on a holdout part of the training split and reporting the ensemble on
-the validation split beside min-max, easiness and random.
+With no arguments it trains the default model (``configs/default.json``): the sequential
+(next-pick) GAT, an ensemble of members trained together, on all of the bundled train + val
+scenes, into ``runs/gat``. ``--cv K`` runs grouped K-fold cross-validation instead (folds keep
+near-duplicate scenes together) and prints the table with the baselines (rules, min-max with
+and without unripe berries, easiness, random, the LightGBM ranker where installed).
+
+Static (one-shot) configs (``configs/static.json``, ``configs/listwise.json``, ...) train an
+ensemble of separate runs (members in ``WORKDIR/model_k``) with early stopping on a holdout of
+the training split and report on the validation split.
 
 Examples:
   python scripts/train_gat.py
+  python scripts/train_gat.py --cv 10 --workdir runs/gat_cv
+  python scripts/train_gat.py --config configs/static.json --workdir runs/gat_static
   python scripts/train_gat.py --config configs/listwise.json --ensemble 1 --workdir runs/gat_pl
   python scripts/train_gat.py --set epochs=10 --set learning_rate=1e-3
   python scripts/train_gat.py --sweep 0-24 --workdir runs/gat_sweep   # docs/gat.md tables
@@ -32,9 +39,17 @@ def main(argv=None):
   ap.add_argument("--unripe", help="unripe detections of --data")
   ap.add_argument("--val-data", help="COCO instances to report on (default: bundled val split)")
   ap.add_argument("--val-unripe", help="unripe detections of --val-data")
-  ap.add_argument("--ensemble", type=int, default=5, metavar="N",
-                  help="train N models (seeds seed..seed+N-1, each in WORKDIR/model_k) and order "
-                       "by their mean score (default 5; 1 = a single model in WORKDIR)")
+  ap.add_argument("--ensemble", type=int, default=None, metavar="N",
+                  help="N models: for a sequential config the members trained together "
+                       "(default: the config's members); for a static config N runs (seeds "
+                       "seed..seed+N-1, each in WORKDIR/model_k) ordered by their mean score "
+                       "(default 5; 1 = a single model in WORKDIR)")
+  ap.add_argument("--cv", type=int, metavar="K",
+                  help="grouped K-fold cross-validation of a sequential config over train + val "
+                       "(near-duplicate scenes never span folds), with the baselines; writes "
+                       "WORKDIR/cv.json")
+  ap.add_argument("--beam", type=int, metavar="W",
+                  help="beam width of the sequential decoder (default: the config's)")
   ap.add_argument("--sweep", metavar="A-B",
                   help="train single models for seeds A..B (into WORKDIR/seed_S) and report "
                        "mean/sd over seeds and ensembles of 5 consecutive seeds (sweep.json)")
@@ -48,6 +63,12 @@ def main(argv=None):
     if flag:
       over.append(f"{key}={json.dumps(flag)}")
   config = load_config(args.config, over)
+  if config.sequential:
+    return _sequential(config, args)
+  if args.cv:
+    ap.error("--cv needs a sequential config (sequential=true), e.g. the default")
+  if args.ensemble is None:
+    args.ensemble = 5
   if args.sweep:
     from jaxpick.train import seed_sweep
     a, b = (int(x) for x in args.sweep.split("-"))
@@ -67,6 +88,33 @@ def main(argv=None):
   print()
   print(format_report(report))
   print(f"report: {pathlib.Path(args.workdir) / 'report.json'}")
+  return 0
+
+
+def _sequential(config, args):
+  from jaxpick.train import cross_validate, format_cv, train_sequential_run
+  if args.ensemble is not None:
+    config = config.replace(members=args.ensemble)
+  if args.beam is not None:
+    config = config.replace(beam_width=args.beam)
+  workdir = pathlib.Path(args.workdir)
+  if args.cv:
+    report = cross_validate(config, k=args.cv, progress=print)
+    workdir.mkdir(parents=True, exist_ok=True)
+    (workdir / "cv.json").write_text(json.dumps({"config": config.to_dict(), **report}))
+    print()
+    print(format_cv(report))
+    print(f"wrote {workdir / 'cv.json'}")
+    return 0
+  report = train_sequential_run(config, workdir, progress=print)
+  print(f"trained {config.members} member(s) on {report['train_scenes']} scenes in "
+        f"{report['train_seconds']:.0f} s")
+  if report["val"] is None:
+    print(report["note"])
+  else:
+    from jaxpick.train import format_split
+    print(format_split(report["val"]))
+  print(f"report: {workdir / 'report.json'}")
   return 0
 
 

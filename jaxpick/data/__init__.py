@@ -10,6 +10,7 @@ Public API::
   load_via(path, *, image_size=(1280, 720), ...), scenes_to_via(scenes)
   real_data_paths(split) / load_real(split): the bundled real data set
   draw_scene(scene, image=None): boxes and order labels drawn with Pillow
+  near_duplicate_groups(scenes, threshold=40), has_twin(scenes, reference), twin_pairs, are_twins
   jaxpick.data.synthetic: generate_scene, generate_scenes, write_dataset, load_scene_image
 """
 
@@ -19,6 +20,8 @@ from jaxpick.data.batch import PaddedScenes, pad_scenes, unpad_ranks
 from jaxpick.data.coco import (
     MATCH_CENTRE_PX, MATCH_IOU, SHUFFLE_SEED, load_coco, load_unripe, same_berry, save_coco,
     scene_permutation)
+from jaxpick.data.duplicates import (DUPLICATE_PX, are_twins, has_twin, near_duplicate_groups,
+                                     twin_pairs)
 from jaxpick.data.real import load_real, real_data_paths
 from jaxpick.data.render import draw_scene
 from jaxpick.data.scene import (
@@ -32,5 +35,6 @@ __all__ = [
     "load_coco", "save_coco", "load_unripe", "same_berry", "scene_permutation", "SHUFFLE_SEED",
     "MATCH_IOU", "MATCH_CENTRE_PX",
     "PaddedScenes", "pad_scenes", "unpad_ranks",
+    "DUPLICATE_PX", "are_twins", "has_twin", "near_duplicate_groups", "twin_pairs",
     "load_real", "real_data_paths", "load_via", "scenes_to_via", "draw_scene", "synthetic",
 ]

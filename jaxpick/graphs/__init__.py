@@ -4,12 +4,19 @@ from jaxpick.graphs._batch import (Budget, batches, budget_for, edge_mask, graph
                                    node_graph_index, node_mask, pad_batch, to_device)
 from jaxpick.graphs._patches import (DESCRIPTOR_DIM, box_crops, colour_descriptor,
                                      scene_patches)
+from jaxpick.graphs._sequential import (DEFAULT_STEP_FEATURES, EDGE_FEATURES, STEP_FEATURES,
+                                        StepConfig, StepScenes, dense_edges, dense_step_graph,
+                                        edge_features, max_slots, step_features, step_scenes,
+                                        step_state, teacher_forcing_graphs, teacher_states)
 from jaxpick.graphs._build import (BIGI_DISTANCE_SCALE, NODE_FEATURES, TOPOLOGIES, GraphConfig,
                                    node_features, pairwise_box_distance, scene_geometry,
                                    polygon_sides, scene_to_graph, scenes_to_graphs,
                                    shuffle_scene, undirected_edges)
 
 __all__ = [
+    "DEFAULT_STEP_FEATURES", "EDGE_FEATURES", "STEP_FEATURES", "StepConfig", "StepScenes",
+    "dense_edges", "dense_step_graph", "edge_features", "max_slots", "step_features",
+    "step_scenes", "step_state", "teacher_forcing_graphs", "teacher_states",
     "BIGI_DISTANCE_SCALE", "Budget", "DESCRIPTOR_DIM", "box_crops", "colour_descriptor",
     "scene_patches", "GraphConfig", "NODE_FEATURES", "TOPOLOGIES", "batches",
     "budget_for", "edge_mask", "graph_mask", "node_features", "node_graph_index", "node_mask",

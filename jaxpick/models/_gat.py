@@ -271,7 +271,12 @@ class GATScheduler(nn.Module):
                          "(scenes_to_graphs(..., crops=...))")
       x0 = jnp.concatenate([x0, PatchCNN(self.cnn_features, name="cnn")(graph.nodes["crops"])], -1)
     emask = jraph.get_edge_padding_mask(graph)
-    edges = graph.edges if self.use_edge_features else None
+    edges = graph.edges
+    if isinstance(edges, dict):
+      # Step graphs of the sequential scheduler: {"e": (E, D) features, "mask": (E,) bool}.
+      emask = emask & edges["mask"]
+      edges = edges["e"]
+    edges = edges if self.use_edge_features else None
     kw = dict(heads=self.heads, attention_dropout=self.attention_dropout,
               add_self_loops=self.add_self_loops, v2=self.v2)
     x = x0

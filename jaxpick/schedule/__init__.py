@@ -10,6 +10,9 @@ Public API::
   easiness_scores_padded(...), occlusion_scores(...), min_distances(boxes, mask)
   order_metrics(pred_ranks, human_ranks) -> OrderMetrics; order_metrics_padded(pred, human) (jnp)
   order_to_ranks(order, n), ranks_to_order(ranks)
+  rule_ranks(boxes, ripe, occlusion, mask, *, rule, size, key), rule_order(scene, rule), RULES
+  grouped_folds(groups, k, seed), scene_scores, summarize, evaluate_ranks, paired_difference
+  baseline_ranks(scenes, method, seed), BASELINES (rules, min-max +- unripe, easiness, random)
   report.heuristic_report(scenes, out_dir, *, n_shuffles, seed)  (import jaxpick.schedule.report)
 """
 
@@ -20,6 +23,9 @@ from jaxpick.schedule.heuristics import (
     BERRY_SCORE, DEFAULT_DIAG, LEAF_SCORE, easiness_order, easiness_ranks, easiness_scores,
     easiness_scores_padded, min_distances, min_max_order, min_max_ranks, occlusion_scores,
     order_to_ranks, random_ranks, ranks_to_order, box_uniforms)
+from jaxpick.schedule.rules import RULES, occlusion_class, rule_order, rule_ranks
+from jaxpick.schedule.protocol import (BASELINES, baseline_ranks, evaluate_ranks, grouped_folds,
+                                       paired_difference, scene_scores, summarize)
 from jaxpick.schedule.metrics import OrderMetrics, kendall_tau, order_metrics, order_metrics_padded
 
 __all__ = [
@@ -29,4 +35,7 @@ __all__ = [
     "min_max_ranks", "easiness_ranks", "random_ranks", "box_uniforms", "min_max_order", "easiness_order",
     "order_to_ranks", "ranks_to_order", "order_metrics", "OrderMetrics", "order_metrics_padded", "kendall_tau",
     "DEFAULT_DIAG", "LEAF_SCORE", "BERRY_SCORE",
+    "RULES", "occlusion_class", "rule_order", "rule_ranks",
+    "BASELINES", "baseline_ranks", "evaluate_ranks", "grouped_folds", "paired_difference",
+    "scene_scores", "summarize",
 ]

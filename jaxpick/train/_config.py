@@ -8,8 +8,8 @@ import os
 import pathlib
 from typing import Any
 
-from jaxpick.graphs import GraphConfig
-from jaxpick.models import GATScheduler, LossConfig
+from jaxpick.graphs import DEFAULT_STEP_FEATURES, GraphConfig, StepConfig
+from jaxpick.models import GATScheduler, LossConfig, StepGAT
 
 CONFIG_DIR = pathlib.Path(__file__).resolve().parents[2] / "configs"
 
@@ -70,6 +70,18 @@ class TrainConfig:
   select_metric: str = "first_pick_accuracy"
   seed: int = 0
   data_parallel: bool = False
+  # the sequential (next-pick) scheduler: a StepGAT on step graphs, teacher forcing, greedy /
+  # beam decoding (jaxpick.train.train_sequential); the fields above that it uses: hidden,
+  # heads, num_layers, dropout, attention_dropout, v2, self_loops, use_edge_features and the
+  # optimisation fields (no early stopping: a fixed number of epochs).
+  sequential: bool = False
+  step_features: tuple[str, ...] = DEFAULT_STEP_FEATURES
+  edge_features: tuple[str, ...] = ("dist", "offset")
+  context_nodes: bool = False
+  unripe_nodes: bool = True
+  beam_width: int = 1
+  members: int = 1
+  train_on_val: bool = False
   # decoding / evaluation
   decode: str = "all"
   n_shuffles: int = 20
@@ -79,6 +91,11 @@ class TrainConfig:
 
   def __post_init__(self):
     object.__setattr__(self, "features", tuple(self.features))
+    object.__setattr__(self, "step_features", tuple(self.step_features))
+    object.__setattr__(self, "edge_features", tuple(self.edge_features))
+    if self.beam_width < 1 or self.members < 1:
+      raise ValueError(f"beam_width and members must be >= 1, got {self.beam_width}, "
+                       f"{self.members}")
     if not 0 <= self.holdout_fraction < 1:
       raise ValueError(f"holdout_fraction must be in [0, 1), got {self.holdout_fraction}")
     if self.optimizer not in ("adam", "adamw"):
@@ -94,6 +111,7 @@ class TrainConfig:
       raise ValueError("epochs, batch_size and eval_every must be >= 1")
     self.graph_config()   # validates features / topology
     self.model()
+    self.step_config()    # validates the step features
 
   def graph_config(self) -> GraphConfig:
     return GraphConfig(features=self.features, topology=self.topology, k=self.k,
@@ -110,6 +128,15 @@ class TrainConfig:
         use_edge_features=self.use_edge_features, v2=self.v2, head_alpha=self.head_alpha,
         head_beta=self.head_beta, residual=self.residual)
 
+  def step_config(self) -> StepConfig:
+    return StepConfig(features=self.step_features, edge_features=self.edge_features,
+                      context=self.context_nodes, unripe=self.unripe_nodes)
+
+  def step_model(self) -> StepGAT:
+    return StepGAT(hidden=self.hidden, heads=self.heads, num_layers=self.num_layers,
+                   dropout=self.dropout, attention_dropout=self.attention_dropout, v2=self.v2,
+                   self_loops=self.self_loops, use_edge_features=self.use_edge_features)
+
   def loss_config(self) -> LossConfig:
     return LossConfig(head=self.head, pos_weight=self.pos_weight,
                       first_two_positive=self.first_two_positive, num_classes=self.num_classes,
@@ -119,6 +146,8 @@ class TrainConfig:
   def to_dict(self) -> dict[str, Any]:
     d = dataclasses.asdict(self)
     d["features"] = list(self.features)
+    d["step_features"] = list(self.step_features)
+    d["edge_features"] = list(self.edge_features)
     return d
 
   def replace(self, **kw) -> "TrainConfig":
