@@ -4,8 +4,10 @@
 Runs, on the bundled real data in ``../shared/data`` (or ``$JAXPICK_DATA``):
 
 1. the heuristic report on the real validation split (``runs/heuristics``);
-2. the GAT scheduler, trained on the real training split and reported beside the heuristics
-   (``runs/gat``; an ensemble of 5 seeds by default, ``--gat-models 1`` for one model);
+2. the default scheduler (the sequential GAT), trained on the real training split and
+   reported on the validation split, all scenes and the clean ones (no near-duplicate in
+   train), beside the rules and heuristics (``runs/gat``; 5 members by default,
+   ``--gat-models 1`` for one model);
 3. the simulated demonstration set (``runs/demos/demos.npz``, written once) and the ProMP
    report on the real lab distributions and on those demonstrations, with sampled
    trajectories validated in simulation (``runs/promp``);
@@ -43,8 +45,11 @@ def run_heuristics(out: pathlib.Path) -> dict:
 
 
 def run_gat(out: pathlib.Path, n_models: int, real: bool) -> dict:
-  from jaxpick.train import format_report, load_config, train_and_evaluate, train_ensemble
-  config = load_config(ROOT / "configs" / "default.json")
+  from jaxpick.train import CheckpointError, format_split, load_config, train_sequential_run
+  # The default scheduler, trained on the training split only so that the validation split
+  # is held out (scripts/train_gat.py trains the same model on train + val).
+  config = load_config(ROOT / "configs" / "default.json", ["train_on_val=false"])
+  config = config.replace(members=n_models)
   kwargs = {}
   if not real:
     from jaxpick.data import synthetic
@@ -52,20 +57,18 @@ def run_gat(out: pathlib.Path, n_models: int, real: bool) -> dict:
           "and reporting on 120 others (a demo of the tool, not a result).")
     kwargs = dict(train_scenes=synthetic.generate_scenes(600, seed=1),
                   val_scenes=synthetic.generate_scenes(120, seed=2))
-  from jaxpick.train import CheckpointError
   workdir = out / "gat"
-  train = ((lambda w: train_ensemble(config, w, n_models, **kwargs)) if n_models > 1 else
-           (lambda w: train_and_evaluate(config, w, **kwargs)))
   try:
-    report = train(workdir)   # resumes / re-evaluates an earlier run of the same config
+    report = train_sequential_run(config, workdir, progress=print, **kwargs)
   except CheckpointError as e:
     # An earlier run of another config lives there: keep it, train into a fresh folder.
     workdir = out / f"gat_{time.strftime('%Y%m%d_%H%M%S')}"
     print(f"jaxpick: {e}\nkeeping that run and training into {workdir}")
-    report = train(workdir)
-  report.pop("params", None)
+    report = train_sequential_run(config, workdir, progress=print, **kwargs)
   report["workdir"] = str(workdir)
-  print(format_report(report))
+  print(f"sequential GAT, {config.members} members, trained on {report['train_scenes']} scenes "
+        f"in {report['train_seconds']:.0f} s; validation split:")
+  print(format_split(report["val"]))
   return report
 
 
@@ -116,7 +119,8 @@ def main(argv=None) -> int:
   ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
   ap.add_argument("--out", default="runs", help="output folder (default: runs)")
   ap.add_argument("--skip", default="", help=f"comma-separated steps to skip, of {STEPS}")
-  ap.add_argument("--gat-models", type=int, default=5, help="GAT ensemble size (default 5)")
+  ap.add_argument("--gat-models", type=int, default=5,
+                  help="members of the GAT ensemble (default 5)")
   args = ap.parse_args(argv)
   skip = {s for s in args.skip.split(",") if s}
   if skip - set(STEPS):
@@ -146,8 +150,12 @@ def main(argv=None) -> int:
     rep = run_gat(out, args.gat_models, real)
     gat_dir = pathlib.Path(rep["workdir"])
     summary["gat"] = {"seconds": round(time.perf_counter() - t0, 1),
-                      **{k: round(v, 3) for k, v in rep["gat"].items()
-                         if isinstance(v, (int, float))}}
+                      **{f"{part}_{name}": {k: round(v[k], 3) for k in
+                                            ("first_pick", "first_pick_se", "diagonal",
+                                             "kendall_tau")}
+                         for part in ("all", "clean")
+                         for name, v in rep["val"][part].items()
+                         if name in ("gat", "class_rightmost", "min_max")}}
   if "promp" not in skip:
     _banner("3/4  ProMPs: real lab distributions, simulated demonstrations, validation")
     t0 = time.perf_counter()

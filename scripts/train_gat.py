@@ -48,6 +48,9 @@ def main(argv=None):
                   help="grouped K-fold cross-validation of a sequential config over train + val "
                        "(near-duplicate scenes never span folds), with the baselines; writes "
                        "WORKDIR/cv.json")
+  ap.add_argument("--ablate", action="store_true",
+                  help="with --cv: the ablation table of docs/gat.md (jaxpick.train.ABLATIONS), "
+                       "written to WORKDIR/ablations.json")
   ap.add_argument("--beam", type=int, metavar="W",
                   help="beam width of the sequential decoder (default: the config's)")
   ap.add_argument("--sweep", metavar="A-B",
@@ -98,8 +101,18 @@ def _sequential(config, args):
   if args.beam is not None:
     config = config.replace(beam_width=args.beam)
   workdir = pathlib.Path(args.workdir)
+  if args.ablate:
+    from jaxpick.train import ablation_table
+    if not args.cv:
+      raise SystemExit("train_gat.py: --ablate needs --cv K")
+    table = ablation_table(config, k=args.cv, progress=lambda m: print(m, flush=True))
+    workdir.mkdir(parents=True, exist_ok=True)
+    (workdir / "ablations.json").write_text(json.dumps(table))
+    print(format_cv(table["_first"]))
+    print(f"wrote {workdir / 'ablations.json'}")
+    return 0
   if args.cv:
-    report = cross_validate(config, k=args.cv, progress=print)
+    report = cross_validate(config, k=args.cv, progress=lambda m: print(m, flush=True))
     workdir.mkdir(parents=True, exist_ok=True)
     (workdir / "cv.json").write_text(json.dumps({"config": config.to_dict(), **report}))
     print()

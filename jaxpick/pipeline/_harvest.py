@@ -46,7 +46,8 @@ def heuristic_scheduler(name: str = "min_max") -> Scheduler:
 
 
 def gat_scheduler(checkpoint, *, max_nodes: int = 64) -> Scheduler:
-  """A scheduler from a trained GAT work dir (one model, or an ensemble's mean score).
+  """A scheduler from a trained GAT work dir (one model, or an ensemble's mean score; a
+  sequential run decodes the order pick by pick, see :func:`jaxpick.train.sequential_scheduler`).
 
   Args:
     checkpoint: a ``train_gat.py`` work dir (``model_k`` members for an ensemble).
@@ -54,7 +55,10 @@ def gat_scheduler(checkpoint, *, max_nodes: int = 64) -> Scheduler:
       so every call reuses one compilation.
   """
   from jaxpick.graphs import Budget, scenes_to_graphs
-  from jaxpick.train import ensemble_scores, member_dirs, restore_params
+  from jaxpick.train import (ensemble_scores, member_dirs, read_config, restore_params,
+                             sequential_scheduler)
+  if not member_dirs(checkpoint) and read_config(checkpoint).get("sequential"):
+    return sequential_scheduler(checkpoint, max_nodes=max_nodes)
   members = member_dirs(checkpoint) or [checkpoint]
   restored = [restore_params(m) for m in members]
   config = restored[0][0]

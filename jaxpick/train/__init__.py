@@ -12,16 +12,17 @@ from jaxpick.train._report import (evaluate_checkpoint, format_report, restore_p
                                    seed_sweep)
 from jaxpick.train._ranker import RankerConfig, fit_ranker, lightgbm_available, ranker_ranks
 from jaxpick.train._sequential import decode, train_members
-from jaxpick.train._seqrun import (cross_validate, evaluate_sequential, format_cv, format_split,
-                                   predict_sequential, restore_sequential, train_sequential,
+from jaxpick.train._seqrun import (ABLATIONS, ablation_table, cross_validate, evaluate_sequential, format_cv, format_split,
+                                   predict_sequential, restore_sequential, sequential_scheduler,
+                                   train_sequential,
                                    train_sequential_run)
 from jaxpick.train._steps import (TrainState, create_optimizer, eval_step, init_state, predict,
                                   train_step)
 
 __all__ = [
     "RankerConfig", "fit_ranker", "lightgbm_available", "ranker_ranks", "decode",
-    "train_members", "cross_validate", "evaluate_sequential", "format_cv", "format_split", "predict_sequential",
-    "restore_sequential", "train_sequential", "train_sequential_run",
+    "train_members", "ABLATIONS", "ablation_table", "cross_validate", "evaluate_sequential", "format_cv", "format_split", "predict_sequential",
+    "restore_sequential", "sequential_scheduler", "train_sequential", "train_sequential_run",
     "CheckpointError", "RunCheckpoints", "TrainConfig", "TrainState", "baseline_metrics",
     "config_from_dict", "create_optimizer", "epoch_order", "eval_step", "evaluate",
     "evaluate_checkpoint", "format_report", "seed_sweep", "train_ensemble", "ensemble_scores", "member_dirs", "restore_params", "data_parallel_train_step", "make_mesh",

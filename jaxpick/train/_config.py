@@ -80,6 +80,7 @@ class TrainConfig:
   context_nodes: bool = False
   unripe_nodes: bool = True
   beam_width: int = 1
+  recompute: bool = True    # False: the static ablation, one forward pass at step 0 orders all
   members: int = 1
   train_on_val: bool = False
   # decoding / evaluation

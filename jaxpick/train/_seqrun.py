@@ -27,7 +27,7 @@ from jaxpick.schedule import (BASELINES, baseline_ranks, evaluate_ranks, grouped
 from jaxpick.train._checkpoint import CheckpointError, RunCheckpoints, read_config
 from jaxpick.train._config import TrainConfig, config_from_dict
 from jaxpick.train._ranker import fit_ranker, lightgbm_available, ranker_ranks
-from jaxpick.train._sequential import decode, plan_batches, train_members
+from jaxpick.train._sequential import decode, plan_batches, static_ranks, train_members
 from jaxpick.train._steps import create_optimizer
 
 Progress = Callable[[str], None]
@@ -68,7 +68,13 @@ def train_sequential(config: TrainConfig, scenes: Sequence[Scene] | None = None,
 
 def predict_sequential(config: TrainConfig, params, scenes: Sequence[Scene], *,
                        width: int | None = None) -> list[np.ndarray]:
-  """Ranks of every scene by the trained members (beam ``config.beam_width`` by default)."""
+  """Ranks of every scene by the trained members (beam ``config.beam_width`` by default).
+
+  With ``config.recompute`` False (the static ablation) the berries are ordered once by
+  their scores in the step-0 graph, features never recomputed.
+  """
+  if not config.recompute:
+    return static_ranks(params, scenes, model=config.step_model(), config=config.step_config())
   return decode(params, scenes, model=config.step_model(), config=config.step_config(),
                 width=config.beam_width if width is None else width)
 
@@ -297,3 +303,76 @@ def format_split(report: dict[str, Any]) -> str:
             "training scenes"]
   lines += _table_lines(report["clean"])
   return "\n".join(lines)
+
+
+def sequential_scheduler(workdir: str | os.PathLike, *, max_nodes: int = 64
+                         ) -> Callable[[Scene], np.ndarray]:
+  """``scene -> order`` (indices of its ripe berries, first pick first) of a trained
+  sequential run: greedy / beam decoding of the whole order by the run's members. In
+  Pick-One mode a harvester calls it again on the re-observed scene before every pick.
+
+  Scenes are padded to ``max_nodes`` slots, so every call reuses one compilation.
+  """
+  config, params = restore_sequential(workdir)
+
+  def schedule_fn(scene: Scene) -> np.ndarray:
+    if scene.n > max_nodes:
+      raise ValueError(f"sequential scheduler: {scene.n} berries in {scene.file_name!r}, more "
+                       f"than max_nodes={max_nodes}")
+    ripe = np.flatnonzero(scene.ripe)
+    if ripe.size == 0:
+      return ripe
+    ranks = predict_sequential(config, params, step_scenes([scene], max_nodes))[0]
+    return ripe[np.argsort(ranks[ripe], kind="stable")]
+
+  return schedule_fn
+
+
+ABLATIONS = {
+    "default": [],
+    "beam 3": ["beam_width=3"],
+    "static (no recomputed steps)": ["recompute=false"],
+    "no attention (num_layers=0)": ["num_layers=0"],
+    "context nodes (picked kept, flagged)": ["context_nodes=true", "step_features=" + json.dumps(
+        ["box", "occ_onehot", "ripe", "rel_x", "rel_y", "rel_area", "rel_class", "centroid",
+         "last", "n_left", "min_dist", "rule", "minmax_rank", "picked"])],
+    "unripe berries as nodes": ["unripe_nodes=true"],
+    "no relative features": ["step_features=" + json.dumps(
+        ["box", "occ_onehot", "ripe", "last", "n_left", "min_dist"])],
+    "single member": ["members=1"],
+}
+"""The ablations of docs/gat.md: name -> ``key=value`` overrides of the default config."""
+
+
+def ablation_table(config: TrainConfig, *, k: int = 10, seed: int = 0,
+                   names: Sequence[str] | None = None,
+                   progress: Progress | None = None) -> dict[str, Any]:
+  """Grouped K-fold CV of the :data:`ABLATIONS` of ``config`` (same folds for all); the
+  first runs with the baselines and the LightGBM ranker.
+
+  Returns:
+    ``{name: summary of the GAT}`` plus ``"_first"`` holding the first run's whole report.
+  """
+  from jaxpick.data import load_real
+  from jaxpick.train._config import config_from_dict
+  scenes = load_real("train") + load_real("val")
+  out: dict[str, Any] = {}
+  for i, name in enumerate(names or list(ABLATIONS)):
+    d = config.to_dict()
+    for o in ABLATIONS[name]:
+      key, value = o.split("=", 1)
+      try:
+        d[key] = json.loads(value)
+      except json.JSONDecodeError:
+        d[key] = value
+    c = config_from_dict(d, source=f"ablation {name!r}")
+    rep = cross_validate(c, scenes, k=k, seed=seed, gbm=i == 0, baselines=i == 0)
+    out[name] = rep["methods"]["gat"]
+    if i == 0:
+      out["_first"] = {kk: v for kk, v in rep.items() if kk != "ranks"}
+    if progress is not None:
+      m = out[name]
+      progress(f"{name}: first pick {m['first_pick']:.3f} +- {m['first_pick_se']:.3f}, "
+               f"diagonal {m['diagonal']:.3f}, tau {m['kendall_tau']:.3f} "
+               f"({rep['seconds']:.0f} s)")
+  return out

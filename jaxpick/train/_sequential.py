@@ -181,8 +181,8 @@ def _step_logp(params, model, config, boxes, ripe, occ, mask, size, picked, last
   return jnp.where(pick, lp, -jnp.inf), pick
 
 
-@functools.partial(jax.jit, static_argnames=("model", "config", "width"))
-def _decode(params, boxes, ripe, occ, mask, size, *, model, config, width):
+@functools.partial(jax.jit, static_argnames=("model", "config", "width", "steps"))
+def _decode(params, boxes, ripe, occ, mask, size, *, model, config, width, steps=None):
   n = boxes.shape[-2]
 
   def scene(boxes, ripe, occ, mask, size):
@@ -211,14 +211,14 @@ def _decode(params, boxes, ripe, occ, mask, size, *, model, config, width):
       return (new_picked, new_last, top, new_ranks), None
 
     (picked, last, logp, ranks), _ = jax.lax.scan(step, (picked0, last0, logp0, ranks0),
-                                                  jnp.arange(n))
+                                                  jnp.arange(n if steps is None else steps))
     return ranks[jnp.argmax(logp)], jnp.max(logp)
 
   return jax.vmap(scene)(boxes, ripe, occ, mask, size)
 
 
-@functools.partial(jax.jit, static_argnames=("model", "config"))
-def _greedy(params, boxes, ripe, occ, mask, size, *, model, config):
+@functools.partial(jax.jit, static_argnames=("model", "config", "steps"))
+def _greedy(params, boxes, ripe, occ, mask, size, *, model, config, steps=None):
   """Greedy decoding written separately from the beam search (the two are tested equal)."""
   n = boxes.shape[-2]
 
@@ -234,7 +234,7 @@ def _greedy(params, boxes, ripe, occ, mask, size, *, model, config):
               logp + jnp.where(has, lp[i], 0.0)), None
 
     init = (jnp.zeros(n, bool), jnp.int32(-1), jnp.zeros(n, jnp.int32), jnp.float32(0))
-    (_, _, ranks, logp), _ = jax.lax.scan(step, init, jnp.arange(n))
+    (_, _, ranks, logp), _ = jax.lax.scan(step, init, jnp.arange(n if steps is None else steps))
     return ranks, logp
 
   return jax.vmap(scene)(boxes, ripe, occ, mask, size)
@@ -259,6 +259,9 @@ def decode(params, scenes: Sequence[Scene] | StepScenes, *, model: GATScheduler,
     raise ValueError(f"beam width must be >= 1, got {width}")
   arr = scenes if isinstance(scenes, StepScenes) else step_scenes(scenes)
   counts = arr.mask.sum(1)
+  # Steps: the most ripe berries of any scene, rounded up to 8 (few compilations).
+  steps = max(8, -(-int((arr.mask & arr.ripe).sum(1).max(initial=1)) // 8) * 8)
+  steps = min(steps, arr.mask.shape[1])
   s_count = arr.boxes.shape[0]
   out = []
   size = chunk if s_count > chunk // 4 else max(8, -(-s_count // 8) * 8)
@@ -270,9 +273,9 @@ def decode(params, scenes: Sequence[Scene] | StepScenes, *, model: GATScheduler,
       part = [np.concatenate([x, np.zeros((size - k,) + x.shape[1:], x.dtype)]) for x in part]
       part[4][k:] = 1.0
     if width == 1:
-      ranks, _ = _greedy(params, *part, model=model, config=config)
+      ranks, _ = _greedy(params, *part, model=model, config=config, steps=steps)
     else:
-      ranks, _ = _decode(params, *part, model=model, config=config, width=width)
+      ranks, _ = _decode(params, *part, model=model, config=config, width=width, steps=steps)
     out.extend(np.asarray(ranks)[:k])
   return [r[:int(c)].astype(np.int64) for r, c in zip(out, counts)]
 
@@ -284,3 +287,31 @@ def step_model(*, hidden: int = 16, heads: int = 4, num_layers: int = 2, dropout
   return StepGAT(hidden=hidden, heads=heads, num_layers=num_layers, dropout=dropout,
                  attention_dropout=attention_dropout, v2=v2, self_loops=self_loops,
                  use_edge_features=use_edge_features)
+
+
+@functools.partial(jax.jit, static_argnames=("model", "config"))
+def _static_scores(params, boxes, ripe, occ, mask, size, *, model, config):
+  def scene(boxes, ripe, occ, mask, size):
+    lp, _ = _step_logp(params, model, config, boxes, ripe, occ, mask, size,
+                       jnp.zeros(boxes.shape[0], bool), jnp.int32(-1))
+    return lp
+  return jax.vmap(scene)(boxes, ripe, occ, mask, size)
+
+
+def static_ranks(params, scenes: Sequence[Scene] | StepScenes, *, model,
+                 config: StepConfig) -> list[np.ndarray]:
+  """The static ablation: every ripe berry ranked by its score in the step-0 graph (one
+  forward pass; nothing recomputed after a pick). Ties: the box geometry's order."""
+  arr = scenes if isinstance(scenes, StepScenes) else step_scenes(scenes)
+  lp = np.asarray(_static_scores(params, arr.boxes, arr.ripe, arr.occlusion, arr.mask,
+                                 arr.size, model=model, config=config))
+  out = []
+  for k in range(arr.boxes.shape[0]):
+    n = int(arr.mask[k].sum())
+    pick = arr.mask[k] & arr.ripe[k]
+    idx = np.flatnonzero(pick)
+    order = idx[np.argsort(-lp[k, idx], kind="stable")]
+    r = np.zeros(n, np.int64)
+    r[order] = np.arange(1, len(order) + 1)
+    out.append(r)
+  return out
