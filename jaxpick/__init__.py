@@ -10,13 +10,16 @@ Subpackages (imported on first use, so ``import jaxpick`` stays cheap):
 - :mod:`jaxpick.promp`    probabilistic movement primitives and the Gaussian KL
 - :mod:`jaxpick.sim`      the Franka Emika Panda in MuJoCo / MJX, batched validation
 - :mod:`jaxpick.pipeline` the harvest loop: observe, schedule, plan a validated reach, pick
+- :mod:`jaxpick.calib`    hand-eye calibration (AX = XB: Park-Martin, then a refinement)
+- :mod:`jaxpick.robot`    a real camera frame to a validated Franka trajectory (jaxpick-plan)
 """
 
 import importlib as _importlib
 
 __version__ = "0.1.0"
 
-_SUBMODULES = ("data", "schedule", "graphs", "models", "train", "promp", "sim", "pipeline")
+_SUBMODULES = ("data", "schedule", "graphs", "models", "train", "promp", "sim", "pipeline",
+               "calib", "robot")
 
 __all__ = [*_SUBMODULES, "data_root", "__version__"]
 
