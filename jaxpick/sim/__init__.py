@@ -4,7 +4,9 @@ Public API (see ``docs/sim.md``):
 
 - model: :data:`EE_NAME` (``"tcp"``), :data:`HOME_Q`, :func:`model_path` (the MJCF file
   simulated), :func:`menagerie_path` (the search), :func:`load_model`, :func:`arm_xml`,
-  :func:`joint_limits`, :class:`ModelNotFoundError`
+  :func:`joint_limits`, :class:`ModelNotFoundError`; the Panda's datasheet limits
+  :data:`VELOCITY_LIMITS`, :data:`ACCELERATION_LIMITS`, :data:`TORQUE_LIMITS`, the control
+  step :data:`CONTROL_DT` (1/30 s), :data:`JOINT_NAMES`
 - kinematics: :func:`forward_kinematics` (... x 7 -> ... x 3, the ``tcp`` site),
   :func:`ee_pose`, :func:`task_space`, :func:`mat_to_quat`, :func:`ik_one`,
   :func:`goal_configuration`
@@ -22,8 +24,9 @@ from jaxpick.sim._camera import CameraParams, box_to_target, camera_pose, projec
 from jaxpick.sim._demos import check_demos, load_demos, make_demos, min_jerk, save_demos
 from jaxpick.sim._kinematics import (ee_pose, forward_kinematics, goal_configuration, ik_one,
                                      mat_to_quat, task_space)
-from jaxpick.sim._model import (EE_NAME, HOME_Q, ModelNotFoundError, arm_xml, joint_limits,
-                                load_model, menagerie_path, model_path)
+from jaxpick.sim._model import (ACCELERATION_LIMITS, CONTROL_DT, EE_NAME, HOME_Q, JOINT_NAMES,
+                                TORQUE_LIMITS, VELOCITY_LIMITS, ModelNotFoundError, arm_xml,
+                                joint_limits, load_model, menagerie_path, model_path)
 from jaxpick.sim._rollout import rollout_mujoco
 from jaxpick.sim._scene import PlantScene, make_cluster, scene_xml
 from jaxpick.sim._validate import (Thresholds, ValidationResult, group_success_rate,
@@ -37,5 +40,6 @@ __all__ = [
     "box_to_target", "project", "make_demos", "save_demos", "load_demos", "check_demos",
     "min_jerk", "validate", "kinematic_check", "select_best", "group_success_rate", "Thresholds",
     "ValidationResult",
-    "rollout_mujoco",
+    "rollout_mujoco", "VELOCITY_LIMITS", "ACCELERATION_LIMITS", "TORQUE_LIMITS", "CONTROL_DT",
+    "JOINT_NAMES",
 ]
