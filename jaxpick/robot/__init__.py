@@ -4,7 +4,8 @@ Public API (see ``docs/robot.md``):
 
 - camera files: :class:`Intrinsics`, :func:`load_intrinsics`, :func:`save_intrinsics`
   (RealSense layout), :func:`deproject`, :func:`project`, :func:`undistort_normalised`;
-  :func:`load_hand_eye`, :func:`save_hand_eye`, :func:`parent_T_hand`; depth:
+  :func:`load_hand_eye`, :func:`save_hand_eye`, :func:`parent_T_hand`,
+  :func:`load_pose_pairs` (calibration poses); depth:
   :func:`load_depth_png`, :func:`save_depth_png`, :func:`box_depths` / :class:`BoxDepth`,
   :func:`load_depth_list`
 - detections: :func:`load_coco_results`, :func:`load_via_detections`, :class:`Detections`,
@@ -20,7 +21,8 @@ Public API (see ``docs/robot.md``):
 
 from jaxpick.robot._camera import (HAND_FRAMES, MODELS, BoxDepth, Intrinsics, box_depths,
                                    deproject, load_depth_list, load_depth_png, load_hand_eye,
-                                   load_intrinsics, parent_T_hand, project, save_depth_png,
+                                   load_intrinsics, load_pose_pairs, parent_T_hand, project,
+                                   save_depth_png,
                                    save_hand_eye, save_intrinsics, undistort_normalised)
 from jaxpick.robot._detections import (DEFAULT_CATEGORY_MAP, Detections, box_iou,
                                        fill_occlusion, load_coco_results, load_via_detections,
@@ -32,7 +34,8 @@ from jaxpick.robot._plan import (CONTROLLER_RATE, JERK_LIMITS, ControllerCheck, 
 
 __all__ = [
     "HAND_FRAMES", "MODELS", "BoxDepth", "Intrinsics", "box_depths", "deproject",
-    "load_depth_list", "load_depth_png", "load_hand_eye", "load_intrinsics", "parent_T_hand",
+    "load_depth_list", "load_depth_png", "load_hand_eye", "load_intrinsics", "load_pose_pairs",
+    "parent_T_hand",
     "project", "save_depth_png", "save_hand_eye", "save_intrinsics", "undistort_normalised",
     "DEFAULT_CATEGORY_MAP", "Detections", "box_iou", "fill_occlusion", "load_coco_results",
     "load_via_detections", "nms", "parse_category_map", "CONTROLLER_RATE", "JERK_LIMITS",

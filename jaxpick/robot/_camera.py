@@ -437,3 +437,85 @@ def load_depth_list(path, n: int) -> np.ndarray:
                          f"got {v!r}")
     out[i] = float(v)
   return out
+
+
+# --- calibration poses ---------------------------------------------------------------------
+
+def _rodrigues(rvec) -> np.ndarray:
+  w = np.asarray(rvec, np.float64)
+  th = float(np.linalg.norm(w))
+  k = np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+  if th < 1e-12:
+    return np.eye(3) + k
+  return np.eye(3) + np.sin(th) / th * k + (1.0 - np.cos(th)) / th ** 2 * k @ k
+
+
+def load_pose_pairs(path) -> tuple[np.ndarray, np.ndarray]:
+  """Reads hand-eye calibration poses: ``(base_T_hand (N, 4, 4), cam_T_marker (N, 4, 4))``.
+
+  The file is a JSON list (or ``{"poses": [...]}``) of objects, one per robot pose, with
+  the robot side as one of
+
+  - ``"q"``: the 7 joint angles, rad (jaxpick's forward kinematics of the ``hand`` body),
+  - ``"base_T_hand"``: 4 x 4, metres,
+  - ``"O_T_EE"``: franka_ros / libfranka's 16 numbers, column-major, with the default Franka
+    Hand end effector (the ``panda_hand_tcp`` frame),
+
+  and the board as ``"cam_T_marker"`` (4 x 4) or OpenCV's ``"rvec"`` / ``"tvec"`` (e.g. from
+  ``cv2.solvePnP`` on a ChArUco board), metres.
+
+  Raises:
+    DatasetError: naming the file and the pose.
+  """
+  path = os.fspath(path)
+  data = _read_json(path, "calibration poses")
+  if isinstance(data, dict):
+    data = data.get("poses")
+  if not isinstance(data, list) or not data:
+    raise DatasetError(f"{path}: expected a non-empty list of poses (or {{'poses': [...]}})")
+  hs, cs, qs = [], [], {}
+  for i, p in enumerate(data):
+    where = f"{path}: pose {i}"
+    if not isinstance(p, dict):
+      raise DatasetError(f"{where}: expected a JSON object")
+    if "base_T_hand" in p:
+      hs.append(_matrix(p["base_T_hand"], (4, 4), where, "base_T_hand"))
+    elif "O_T_EE" in p:
+      t = _matrix(p["O_T_EE"], (16,), where, "O_T_EE").reshape(4, 4).T  # column-major
+      hs.append(t @ parent_T_hand("panda_hand_tcp"))
+    elif "q" in p:
+      q = _matrix(p["q"], (7,), where, "q")
+      qs[i] = q
+      hs.append(None)
+    else:
+      raise DatasetError(f"{where}: needs the robot pose as 'q', 'base_T_hand' or 'O_T_EE'")
+    if "cam_T_marker" in p:
+      cs.append(_matrix(p["cam_T_marker"], (4, 4), where, "cam_T_marker"))
+    elif "rvec" in p and "tvec" in p:
+      r = _rodrigues(_matrix(np.reshape(p["rvec"], -1), (3,), where, "rvec"))
+      t = np.eye(4)
+      t[:3, :3] = r
+      t[:3, 3] = _matrix(np.reshape(p["tvec"], -1), (3,), where, "tvec")
+      cs.append(t)
+    else:
+      raise DatasetError(f"{where}: needs the board pose as 'cam_T_marker' or 'rvec'/'tvec'")
+  if qs:
+    import jax.numpy as jnp
+
+    from jaxpick import sim
+    ident = sim.CameraParams(hand_T_cam=np.eye(4))  # camera = hand: camera_pose is base_T_hand
+    idx = sorted(qs)
+    poses = np.asarray(sim.camera_pose(jnp.asarray(np.stack([qs[i] for i in idx]),
+                                                   jnp.float32), ident), np.float64)
+    for i, t in zip(idx, poses):
+      u, _, vt = np.linalg.svd(t[:3, :3])
+      t[:3, :3] = u @ vt
+      hs[i] = t
+  from jaxpick import calib
+  h, c = np.stack(hs), np.stack(cs)
+  for name, a in (("robot pose", h), ("board pose", c)):
+    try:
+      calib.check_transforms(a, name)
+    except ValueError as e:
+      raise DatasetError(f"{path}: {e}") from e
+  return h, c
