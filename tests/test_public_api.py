@@ -56,3 +56,19 @@ def test_pipeline_surface():
     assert name in p.__all__, name
   assert set(p.MODES) == {"pick_one", "pick_all"}
   assert list(inspect.signature(p.harvest).parameters)[:3] == ["plant", "library", "scheduler"]
+
+
+def test_calib_and_robot_surface():
+  c, r = jaxpick.calib, jaxpick.robot
+  for name in ("calibrate_hand_eye", "HandEyeResult", "park_martin", "pose_residuals",
+               "pair_residuals", "transform_error", "so3_exp", "so3_log"):
+    assert hasattr(c, name) and name in c.__all__, name
+  for name in ("load_intrinsics", "load_hand_eye", "load_depth_png", "box_depths",
+               "load_depth_list", "load_coco_results", "load_via_detections", "nms",
+               "parse_category_map", "plan_pick", "PickPlan", "PlanRefused", "controller_check",
+               "joint_torques", "load_pose_pairs", "deproject"):
+    assert hasattr(r, name) and name in r.__all__, name
+  from jaxpick.robot import cli, report
+  assert callable(cli.main) and callable(report.write_plan)
+  assert list(inspect.signature(r.plan_pick).parameters)[:7] == [
+      "det", "surface_depths", "intr", "hand_T_cam", "q_current", "library", "scheduler"]
