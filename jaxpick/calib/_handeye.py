@@ -21,8 +21,9 @@ camera's motion, seen through the board).
 2. **Refinement**: ``X`` and ``Y`` are then fitted jointly to all poses by minimising the
    whitened residuals of ``E_i = C_i Y^{-1} H_i X = I`` (the measured board pose against the
    predicted one, ``X^{-1} H_i^{-1} Y``, in the camera frame: with exact robot poses ``E_i``
-   is the board detection's own error), ``r_i = [log(R_E) / sigma_rot, t_E / sigma_trans]``, with ``optax.lbfgs`` in float64 (parameters: a rotation vector and a
-   translation increment for each of ``X`` and ``Y``, about the closed form).
+   is the board detection's own error), ``r_i = [log(R_E) / sigma_rot, t_E / sigma_trans]``,
+   with ``optax.lbfgs`` in float64 (parameters: a rotation vector and a translation
+   increment for each of ``X`` and ``Y``, about the closed form).
 
 References: F. C. Park, B. J. Martin, "Robot Sensor Calibration: Solving AX = XB on the
 Euclidean Group", IEEE Trans. Robotics and Automation 10(5), 1994, eqs. 10-16.

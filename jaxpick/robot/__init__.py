@@ -13,7 +13,7 @@ Public API (see ``docs/robot.md``):
 - planning: :func:`plan_pick` / :class:`PickPlan`, :class:`PlanRefused`, :class:`Target`,
   :class:`Rejection`, :func:`controller_check` / :class:`ControllerCheck`,
   :func:`interpolate` (1 kHz), :func:`joint_torques` (inverse dynamics),
-  :func:`check_joint_state`, :func:`berry_radius_from_box`
+  :func:`check_joint_state`, :func:`berry_radius_from_box`, :func:`detected_obstacles`
 - :mod:`jaxpick.robot.report` (files for the controller, the picture) and
   :mod:`jaxpick.robot.cli` (the ``jaxpick-plan`` command): the reports layer, imported on
   its own (nothing above imports it)
@@ -29,8 +29,8 @@ from jaxpick.robot._detections import (DEFAULT_CATEGORY_MAP, Detections, box_iou
                                        nms, parse_category_map)
 from jaxpick.robot._plan import (CONTROLLER_RATE, JERK_LIMITS, ControllerCheck, PickPlan,
                                  PlanRefused, Rejection, Target, berry_radius_from_box,
-                                 check_joint_state, controller_check, interpolate,
-                                 joint_torques, plan_pick)
+                                 check_joint_state, controller_check, detected_obstacles,
+                                 interpolate, joint_torques, plan_pick)
 
 __all__ = [
     "HAND_FRAMES", "MODELS", "BoxDepth", "Intrinsics", "box_depths", "deproject",
@@ -40,6 +40,7 @@ __all__ = [
     "DEFAULT_CATEGORY_MAP", "Detections", "box_iou", "fill_occlusion", "load_coco_results",
     "load_via_detections", "nms", "parse_category_map", "CONTROLLER_RATE", "JERK_LIMITS",
     "ControllerCheck", "PickPlan", "PlanRefused", "Rejection", "Target",
-    "berry_radius_from_box", "check_joint_state", "controller_check", "interpolate",
+    "berry_radius_from_box", "check_joint_state", "detected_obstacles", "controller_check",
+    "interpolate",
     "joint_torques", "plan_pick",
 ]

@@ -196,6 +196,22 @@ def make_targets(det: Detections, surface_depths, intr: Intrinsics, base_T_cam, 
   return out
 
 
+def detected_obstacles(targets: list[Target], exclude: int) -> sim.PlantScene | None:
+  """The other detected berries as spheres for the collision test (None if there are none).
+
+  Only what the camera measured: berry centres with a usable depth, radius the median of
+  their estimated radii. Stems, leaves and supports are not observed and are not included (a
+  1 mm stem stub inside each berry keeps the scene format).
+  """
+  pts = [t for t in targets if t.detection != exclude and np.isfinite(t.depth)]
+  if not pts:
+    return None
+  b = np.array([t.base_point for t in pts])
+  r = float(np.median([t.radius for t in pts]))
+  return sim.PlantScene(berries=b, stems=np.stack([b, b + [0.0, 0.0, 1e-3]], 1), leaves=np.zeros((0, 2, 3)),
+                        support=np.zeros((0, 2, 3)), berry_radius=r)
+
+
 def validation_reasons(row: dict, thr: sim.Thresholds) -> list[str]:
   """Why one validated trajectory failed (empty when it passed)."""
   out = []
@@ -328,7 +344,8 @@ def _scalar_record(row: dict) -> dict:
 def plan_pick(det: Detections, surface_depths, intr: Intrinsics, hand_T_cam, q_current,
               library: pipeline.ProMPLibrary, scheduler: Callable[[Scene], np.ndarray], *,
               key: jax.Array, depth_records=None, berry_radius: float | None = None,
-              plant: sim.PlantScene | None = None, num_samples: int = 16,
+              plant: sim.PlantScene | None = None, avoid_detected: bool = False,
+              num_samples: int = 16,
               num_steps: int = pipeline.DEFAULT_STEPS, max_targets: int = 1,
               standoff: float = pipeline.DEFAULT_STANDOFF,
               thresholds: sim.Thresholds = sim.Thresholds(),
@@ -351,6 +368,8 @@ def plan_pick(det: Detections, surface_depths, intr: Intrinsics, hand_T_cam, q_c
       :func:`berry_radius_from_box`).
     plant: optional obstacles for the collision test (the plant is unknown by default:
       the arm, the floor and itself are checked).
+    avoid_detected: add the other detected berries as obstacles
+      (:func:`detected_obstacles`; replaces ``plant``).
     num_samples, num_steps, standoff: as :func:`jaxpick.pipeline.plan_reach`.
     max_targets: berries of the schedule tried before refusing (berries without a usable
       depth are passed over and do not count).
@@ -404,6 +423,8 @@ def plan_pick(det: Detections, surface_depths, intr: Intrinsics, hand_T_cam, q_c
       rejected.append(Rejection(i, -1, (why,)))
       continue
     tried += 1
+    if avoid_detected:
+      plant = detected_obstacles(targets, i)
     plan = pipeline.plan_reach(library, np.asarray(tg.base_point), q_start=q0,
                                key=jax.random.fold_in(key, rank), plant=plant,
                                num_samples=num_samples, num_steps=num_steps, standoff=standoff,

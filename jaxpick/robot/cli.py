@@ -59,6 +59,8 @@ def build_parser() -> argparse.ArgumentParser:
   p.add_argument("--nms-iou", type=float, default=0.5)
   p.add_argument("--berry-radius", type=float, default=None,
                  help="m, added to the surface depth (default: from each box)")
+  p.add_argument("--avoid-detected", action="store_true",
+                 help="also check collisions with the other detected berries (spheres)")
   p.add_argument("--samples", type=int, default=16, help="ProMP samples validated")
   p.add_argument("--steps", type=int, default=200, help="30 Hz steps of the reach")
   p.add_argument("--max-targets", type=int, default=1,
@@ -157,14 +159,16 @@ def run(args: argparse.Namespace) -> dict:
   library = pipeline.fit_library(sim.load_demos(args.demos))
   inputs = {k: getattr(args, k) for k in ("detections", "image_id", "depth", "depth_list",
                                           "camera", "hand_eye", "scheduler", "demos", "image",
-                                          "seed", "samples", "steps", "max_targets")}
+                                          "seed", "samples", "steps", "max_targets",
+                                          "avoid_detected")}
   inputs["detection_counts"] = det.counts
   if records is not None:
     inputs["depth_boxes_without_depth"] = int(sum(not r.ok for r in records))
   try:
     plan = robot.plan_pick(det, z, intr, hand_T_cam, q, library, scheduler,
                            key=jax.random.key(args.seed), depth_records=records,
-                           berry_radius=args.berry_radius, num_samples=args.samples,
+                           berry_radius=args.berry_radius,
+                           avoid_detected=args.avoid_detected, num_samples=args.samples,
                            num_steps=args.steps, max_targets=args.max_targets,
                            backend=args.backend)
   except robot.PlanRefused as e:

@@ -36,6 +36,8 @@ _RENDER_SCRIPT = r"""
 import sys, numpy as np, mujoco
 xml, npz, width, height = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
 m = mujoco.MjModel.from_xml_path(xml)
+m.vis.global_.offwidth = max(m.vis.global_.offwidth, width)
+m.vis.global_.offheight = max(m.vis.global_.offheight, height)
 d = mujoco.MjData(m)
 d.qpos[:7] = np.load(npz)["q"]
 mujoco.mj_forward(m, d)
@@ -75,7 +77,9 @@ def render(plant: sim.PlantScene, q, *, width: int, height: int):
     proc = subprocess.run([sys.executable, "-c", _RENDER_SCRIPT, xml_path, npz, str(width),
                            str(height)], env=env, capture_output=True, text=True, timeout=300)
     if proc.returncode != 0:
-      last = (proc.stderr.strip().splitlines() or ["(no message)"])[-1]
+      lines = [ln for ln in proc.stderr.strip().splitlines() if ln.strip()]
+      last = next((ln for ln in reversed(lines) if "Error" in ln), lines[-1] if lines else
+                  "(no message)").strip()
       raise RenderingUnavailable(f"MuJoCo offscreen rendering failed with "
                                  f"MUJOCO_GL={env['MUJOCO_GL']}: {last}")
     with np.load(npz) as z:

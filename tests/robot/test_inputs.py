@@ -218,3 +218,15 @@ def test_joint_state_checks():
   q[1] = np.degrees(q[1])
   with pytest.raises(ValueError, match="panda_joint2 .* outside its limits.*degrees"):
     robot.check_joint_state(q)
+
+
+def test_detected_obstacles_are_the_other_measured_berries():
+  def tgt(i, z, p, r=0.015):
+    return robot.Target(detection=i, ripe=True, pixel=(0.0, 0.0), depth=z, radius=r,
+                        camera_point=(0.0, 0.0, 0.0), base_point=p, depth_record=None)
+  ts = [tgt(0, 0.5, (0.8, 0.0, 0.5)), tgt(1, float("nan"), (np.nan,) * 3),
+        tgt(2, 0.6, (0.8, 0.1, 0.5), 0.02), tgt(3, 0.55, (0.8, -0.1, 0.5), 0.01)]
+  plant = robot.detected_obstacles(ts, exclude=0)
+  np.testing.assert_allclose(plant.berries, [[0.8, 0.1, 0.5], [0.8, -0.1, 0.5]])
+  assert plant.berry_radius == pytest.approx(0.015) and len(plant.leaves) == 0
+  assert robot.detected_obstacles(ts[:2], exclude=0) is None
