@@ -72,3 +72,16 @@ def test_calib_and_robot_surface():
   assert callable(cli.main) and callable(report.write_plan)
   assert list(inspect.signature(r.plan_pick).parameters)[:7] == [
       "det", "surface_depths", "intr", "hand_T_cam", "q_current", "library", "scheduler"]
+
+
+def test_console_scripts_point_at_callables():
+  import importlib
+  import pathlib
+  import tomllib
+  meta = tomllib.loads((pathlib.Path(__file__).resolve().parents[1] / "pyproject.toml")
+                      .read_text())
+  scripts = meta["project"]["scripts"]
+  assert scripts["jaxpick-plan"] == "jaxpick.robot.cli:main"
+  for target in scripts.values():
+    module, fn = target.split(":")
+    assert callable(getattr(importlib.import_module(module), fn)), target
