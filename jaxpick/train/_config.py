@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import json
+import math
+import numbers
 import os
 import pathlib
 from typing import Any
@@ -11,7 +14,31 @@ from typing import Any
 from jaxpick.graphs import GraphConfig
 from jaxpick.models import GATScheduler, LossConfig
 
-CONFIG_DIR = pathlib.Path(__file__).resolve().parents[2] / "configs"
+
+def _config_dir() -> pathlib.Path:
+  """The shipped configs: ``jaxpick/configs`` in an installed wheel, else the clone's ``configs/``.
+
+  ``pyproject.toml`` maps the clone's top-level ``configs/`` folder onto the package
+  ``jaxpick.configs``, so the clone's folder is the one source of truth for both.
+  """
+  here = pathlib.Path(__file__).resolve().parents[1]
+  for c in (here / "configs", here.parent / "configs"):
+    if (c / "default.json").is_file():
+      return c
+  return here.parent / "configs"
+
+
+CONFIG_DIR = _config_dir()
+DEFAULT_CONFIG = "default.json"
+"""The file :func:`load_config` reads when no path is given (the best default)."""
+
+
+class ConfigError(ValueError):
+  """A config value that is unknown, mistyped or out of range.
+
+  The message is one line naming the source (the config file, ``--set`` or ``TrainConfig``),
+  the field and the value.
+  """
 
 
 @dataclasses.dataclass(frozen=True)
@@ -78,22 +105,9 @@ class TrainConfig:
   baselines: bool = True
 
   def __post_init__(self):
-    object.__setattr__(self, "features", tuple(self.features))
-    if not 0 <= self.holdout_fraction < 1:
-      raise ValueError(f"holdout_fraction must be in [0, 1), got {self.holdout_fraction}")
-    if self.optimizer not in ("adam", "adamw"):
-      raise ValueError(f"optimizer must be 'adam' or 'adamw', got {self.optimizer!r}")
-    if self.schedule not in ("constant", "cosine"):
-      raise ValueError(f"schedule must be 'constant' or 'cosine', got {self.schedule!r}")
-    if self.decode not in ("all", "pick_one"):
-      raise ValueError(f"decode must be 'all' or 'pick_one', got {self.decode!r}")
-    if self.select_metric not in ("first_pick_accuracy", "kendall_tau", "loss"):
-      raise ValueError(f"select_metric must be first_pick_accuracy, kendall_tau or loss, "
-                       f"got {self.select_metric!r}")
-    if self.epochs < 1 or self.batch_size < 1 or self.eval_every < 1:
-      raise ValueError("epochs, batch_size and eval_every must be >= 1")
-    self.graph_config()   # validates features / topology
-    self.model()
+    for f in dataclasses.fields(self):
+      object.__setattr__(self, f.name, FIELDS[f.name].check(f.name, getattr(self, f.name),
+                                                            "TrainConfig"))
 
   def graph_config(self) -> GraphConfig:
     return GraphConfig(features=self.features, topology=self.topology, k=self.k,
@@ -125,45 +139,231 @@ class TrainConfig:
     return dataclasses.replace(self, **kw)
 
 
-def config_from_dict(d: dict[str, Any], *, source: str = "config") -> TrainConfig:
-  """A :class:`TrainConfig` from a dict; unknown keys raise ``ValueError`` naming them."""
-  fields = {f.name for f in dataclasses.fields(TrainConfig)}
-  bad = sorted(set(d) - fields)
-  if bad:
-    raise ValueError(f"{source}: unknown config keys {bad}")
-  return TrainConfig(**d)
+@dataclasses.dataclass(frozen=True)
+class FieldSpec:
+  """Type and range of one :class:`TrainConfig` field.
+
+  Attributes:
+    kind: ``"int"``, ``"float"``, ``"bool"``, ``"str"`` (a name from ``choices``), ``"path"``
+      (a file name) or ``"names"`` (a non-empty list of distinct names from ``choices``).
+    low, high: inclusive bounds of numbers (``None``: unbounded).
+    low_open: ``low`` itself is excluded.
+    high_open: ``high`` itself is excluded.
+    choices: allowed names (``"str"`` and ``"names"``).
+    optional: ``None`` (JSON ``null``) is allowed.
+  """
+  kind: str
+  low: float | None = None
+  high: float | None = None
+  low_open: bool = False
+  high_open: bool = False
+  choices: tuple[str, ...] = ()
+  optional: bool = False
+
+  def describe(self) -> str:
+    """The rule in words, e.g. ``an integer in [1, 4096]``."""
+    def num(x):
+      return str(int(x)) if float(x).is_integer() and abs(x) < 1e15 else f"{x:g}"
+    what = {"int": "an integer", "float": "a number", "bool": "true or false",
+            "str": "one of " + ", ".join(map(repr, self.choices)), "path": "a file name",
+            "names": "a non-empty list of distinct names from " + ", ".join(self.choices)
+            }[self.kind]
+    if self.kind in ("int", "float") and (self.low is not None or self.high is not None):
+      if self.high is None:
+        what += f" {'>' if self.low_open else '>='} {num(self.low)}"
+      elif self.low is None:
+        what += f" {'<' if self.high_open else '<='} {num(self.high)}"
+      else:
+        what += (f" in {'(' if self.low_open else '['}{num(self.low)}, {num(self.high)}"
+                 f"{')' if self.high_open else ']'}")
+    return what + (" (or null)" if self.optional else "")
+
+  def check(self, name: str, value: Any, source: str) -> Any:
+    """``value`` normalised (ints as int, lists as tuples), or :class:`ConfigError`."""
+    shown = json.dumps(value) if _jsonable(value) else repr(value)
+
+    def bad(why: str = ""):
+      return ConfigError(f"{source}: {name}={shown}: {why or 'must be ' + self.describe()}")
+    if value is None:
+      if self.optional:
+        return None
+      raise bad()
+    k = self.kind
+    if k == "bool":
+      if not isinstance(value, bool):
+        raise bad()
+      return value
+    if k in ("int", "float"):
+      if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise bad()
+      v = float(value)
+      if not math.isfinite(v):
+        raise bad()
+      if k == "int":
+        if v != int(v):
+          raise bad()
+        v = int(value)
+      lo_bad = self.low is not None and (v <= self.low if self.low_open else v < self.low)
+      hi_bad = self.high is not None and (v >= self.high if self.high_open else v > self.high)
+      if lo_bad or hi_bad:
+        raise bad()
+      return v
+    if k == "path":
+      if not isinstance(value, (str, os.PathLike)) or not os.fspath(value).strip():
+        raise bad()
+      return os.fspath(value)
+    if k == "str":
+      if not isinstance(value, str) or value not in self.choices:
+        hint = difflib.get_close_matches(str(value), self.choices, 1)
+        raise bad(f"must be {self.describe()}" + (f" (did you mean {hint[0]!r}?)" if hint else ""))
+      return value
+    if k == "names":
+      if (isinstance(value, str) or not isinstance(value, (list, tuple)) or not value
+          or not all(isinstance(v, str) for v in value)):
+        raise bad()
+      unknown = [v for v in value if v not in self.choices]
+      if unknown:
+        raise bad(f"unknown names {unknown}; known: {', '.join(self.choices)}")
+      dup = sorted({v for v in value if list(value).count(v) > 1})
+      if dup:
+        raise bad(f"names listed twice: {dup}")
+      return tuple(value)
+    raise AssertionError(k)
 
 
-def load_config(path: str | os.PathLike | None = None,
-                overrides: list[str] | tuple[str, ...] = ()) -> TrainConfig:
-  """Reads a JSON config file (``None``: the defaults) and applies ``key=value`` overrides.
+def _jsonable(v) -> bool:
+  try:
+    json.dumps(v)
+    return True
+  except (TypeError, ValueError):
+    return False
 
-  Values are parsed as JSON when possible (``lr=3e-3``, ``features=["box","ripe"]``,
-  ``budget_slack=null``), else taken as strings (``head=listwise``).
+
+def _field_table() -> dict[str, FieldSpec]:
+  from jaxpick.graphs import NODE_FEATURES, TOPOLOGIES
+  from jaxpick.models import HEADS
+  F = FieldSpec
+  path = F("path", optional=True)
+  unit = F("float", 0.0, 1.0, high_open=True)   # a probability that is not 1
+  return {
+      "train_instances": path, "train_unripe": path, "val_instances": path, "val_unripe": path,
+      "holdout_fraction": F("float", 0.0, 1.0, low_open=True, high_open=True),
+      "split_seed": F("int", 0, 2**32 - 1),
+      "features": F("names", choices=tuple(NODE_FEATURES)),
+      "topology": F("str", choices=tuple(TOPOLOGIES)),
+      "k": F("int", 1, 64),
+      "edge_scale": F("str", choices=("diagonal", "bigi")),
+      "head": F("str", choices=tuple(HEADS)),
+      "hidden": F("int", 1, 4096),
+      "heads": F("int", 1, 64),
+      "num_layers": F("int", 2, 32),
+      "num_classes": F("int", 2, 64),
+      "dropout": unit, "attention_dropout": unit,
+      "self_loops": F("bool"), "use_edge_features": F("bool"), "v2": F("bool"),
+      "head_alpha": F("float", -1e3, 1e3), "head_beta": F("float", -1e3, 1e3),
+      "residual": F("bool"),
+      "pos_weight": F("float", 0.0, 1e6, low_open=True),
+      "first_two_positive": F("bool"),
+      "pick_temperature": F("float", 0.0, 1e6),
+      "listwise_weight": F("float", 0.0, 1e6),
+      "optimizer": F("str", choices=("adam", "adamw")),
+      "learning_rate": F("float", 0.0, 10.0, low_open=True),
+      "weight_decay": F("float", 0.0, 10.0),
+      "schedule": F("str", choices=("constant", "cosine")),
+      "warmup_steps": F("int", 0, 10**7),
+      "grad_clip": F("float", 0.0, 1e6),
+      "batch_size": F("int", 1, 65536),
+      "budget_slack": F("float", 1.0, 100.0, optional=True),
+      "epochs": F("int", 1, 10**6),
+      "eval_every": F("int", 1, 10**6),
+      "patience": F("int", 1, 10**6),
+      "select_metric": F("str", choices=("first_pick_accuracy", "kendall_tau", "loss")),
+      "seed": F("int", 0, 2**31 - 1),
+      "data_parallel": F("bool"),
+      "decode": F("str", choices=("all", "pick_one")),
+      "n_shuffles": F("int", 1, 10**5),
+      "progress": F("bool"), "plots": F("bool"), "baselines": F("bool"),
+  }
+
+
+FIELDS: dict[str, FieldSpec] = _field_table()
+"""Type and range of every :class:`TrainConfig` field: the one place configs are checked."""
+
+
+def _unknown_key(key: str, where: str) -> ConfigError:
+  hint = difflib.get_close_matches(key, list(FIELDS), 1)
+  return ConfigError(f"{where}: unknown config key {key!r}"
+                     + (f" (did you mean {hint[0]!r}?)" if hint else ""))
+
+
+def config_from_dict(d: dict[str, Any], *, source: str = "config",
+                     sources: dict[str, str] | None = None) -> TrainConfig:
+  """A :class:`TrainConfig` from a dict, every value checked against :data:`FIELDS`.
+
+  Args:
+    d: field values (JSON types; missing fields keep the dataclass defaults).
+    source: where the values come from, named in error messages.
+    sources: per-key sources overriding ``source`` (e.g. ``"--set hidden=0"``).
 
   Raises:
-    ValueError: unreadable file, unknown keys or a malformed override (naming it).
+    ConfigError: an unknown key, a value of the wrong type or out of range; one line naming
+      the source, the field and the value.
+  """
+  sources = sources or {}
+  if not isinstance(d, dict):
+    raise ConfigError(f"{source}: a config holds one JSON object, got {type(d).__name__}")
+  checked = {}
+  for k, v in d.items():
+    where = sources.get(k, source)
+    if k not in FIELDS:
+      raise _unknown_key(k, where)
+    checked[k] = FIELDS[k].check(k, v, where)
+  return TrainConfig(**checked)
+
+
+def load_config(path: str | os.PathLike | None = DEFAULT_CONFIG,
+                overrides: list[str] | tuple[str, ...] = ()) -> TrainConfig:
+  """Reads a JSON config file and applies ``key=value`` overrides.
+
+  Args:
+    path: a config file, or the name of one shipped in ``configs/`` (``"tiny.json"``);
+      default ``configs/default.json`` (the best default). ``None``: the dataclass defaults,
+      which every config file overrides.
+    overrides: ``key=value`` strings (``--set``). Values are parsed as JSON when possible
+      (``learning_rate=3e-3``, ``features=["box","ripe"]``, ``budget_slack=null``), else
+      taken as strings (``head=listwise``).
+
+  Raises:
+    ConfigError: unreadable file, unknown keys, a malformed override or a bad value, each in
+      one line naming the file (or ``--set KEY=VALUE``), the field and the value.
   """
   d: dict[str, Any] = {}
-  src = "defaults"
+  src = "TrainConfig defaults"
   if path is not None:
     p = pathlib.Path(path)
     if not p.exists() and (CONFIG_DIR / p).exists():
       p = CONFIG_DIR / p
+    if not p.is_file():
+      shipped = ", ".join(sorted(c.name for c in CONFIG_DIR.glob("*.json")))
+      raise ConfigError(f"{p}: config file not found (shipped configs: {shipped or 'none'})")
     try:
-      d = json.loads(p.read_text())
-    except (OSError, json.JSONDecodeError) as e:
-      raise ValueError(f"{p}: cannot read config ({e})") from e
+      d = json.loads(p.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+      raise ConfigError(f"{p}: cannot read config ({e})") from e
     if not isinstance(d, dict):
-      raise ValueError(f"{p}: a config file holds one JSON object")
+      raise ConfigError(f"{p}: a config file holds one JSON object, got {type(d).__name__}")
     d.pop("_comment", None)
     src = str(p)
+  sources = {}
   for o in overrides:
-    if "=" not in o:
-      raise ValueError(f"override {o!r}: expected key=value")
-    k, v = o.split("=", 1)
+    if not isinstance(o, str) or "=" not in o:
+      raise ConfigError(f"--set {o}: expected KEY=VALUE")
+    k, v = (t.strip() for t in o.split("=", 1))
+    if k not in FIELDS:
+      raise _unknown_key(k, f"--set {o}")
     try:
-      d[k.strip()] = json.loads(v)
+      d[k] = json.loads(v)
     except json.JSONDecodeError:
-      d[k.strip()] = v
-  return config_from_dict(d, source=src)
+      d[k] = v
+    sources[k] = "--set"
+  return config_from_dict(d, source=src, sources=sources)

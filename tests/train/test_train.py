@@ -120,13 +120,13 @@ def test_config_overrides_and_errors(tmp_path):
                                          'features=["box","ripe"]', "budget_slack=null"])
   assert c.head == "listwise" and c.learning_rate == 0.01 and c.features == ("box", "ripe")
   assert c.budget_slack is None
-  with pytest.raises(ValueError, match="unknown config keys"):
+  with pytest.raises(ValueError, match="unknown config key 'hiden'"):
     load_config(None, ["hiden=3"])
-  with pytest.raises(ValueError, match="key=value"):
+  with pytest.raises(ValueError, match="KEY=VALUE"):
     load_config(None, ["hidden"])
   p = tmp_path / "bad.json"
   p.write_text("{not json")
   with pytest.raises(ValueError, match="cannot read config"):
     load_config(p)
-  with pytest.raises(ValueError, match="unknown head"):
+  with pytest.raises(ValueError, match="head=\"nope\": must be one of"):
     load_config(None, ["head=nope"])
