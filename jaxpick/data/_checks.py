@@ -11,7 +11,7 @@ import warnings
 
 import numpy as np
 
-from jaxpick.data.scene import DatasetError
+from jaxpick.data.scene import MAX_IMAGE_SIDE, DatasetError
 
 
 class DatasetWarning(UserWarning):
@@ -72,6 +72,9 @@ def image_size(width, height, where: str) -> tuple[int, int]:
     raise DatasetError(f"{where}: image size must be positive, got {width!r} x {height!r}")
   if w != int(w) or h != int(h):
     raise DatasetError(f"{where}: image size must be whole pixels, got {width!r} x {height!r}")
+  if w > MAX_IMAGE_SIDE or h > MAX_IMAGE_SIDE:
+    raise DatasetError(f"{where}: image size {width!r} x {height!r} exceeds the largest "
+                       f"supported side of {MAX_IMAGE_SIDE} px")
   return int(w), int(h)
 
 

@@ -177,6 +177,8 @@ def load_coco(instances_path, unripe_path=None, *, shuffle_seed: int | None = SH
   anns = _checks.require(data, "annotations", path)
   if not isinstance(images, list) or not isinstance(anns, list):
     raise DatasetError(f"{path}: 'images' and 'annotations' must be lists")
+  if not images:
+    raise DatasetError(f"{path}: the COCO file lists no images")
   cat_map = _categories(data, path)
 
   info: dict[int, tuple[str, int, int]] = {}

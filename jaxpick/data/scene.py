@@ -15,6 +15,35 @@ class DatasetError(ValueError):
   """Bad input data; the message names the file and the item."""
 
 
+MAX_IMAGE_SIDE = 1 << 16
+"""The largest image width or height (px) a scene may have (65536)."""
+
+
+def _array(value, dtype, where: str, name: str) -> np.ndarray:
+  try:
+    a = np.asarray(value) if dtype is None else np.asarray(value, dtype)
+  except (TypeError, ValueError) as e:
+    raise DatasetError(f"{where}: {name} must be an array of numbers ({e})") from None
+  if a.dtype.kind in "OUSV":
+    raise DatasetError(f"{where}: {name} must be an array of numbers, got dtype {a.dtype}")
+  return a
+
+
+def _integers(value, where: str, name: str) -> np.ndarray:
+  a = _array(value, None, where, name)
+  if a.dtype == bool or not (np.issubdtype(a.dtype, np.integer)
+                             or (np.isfinite(a).all() and (a == np.round(a)).all())):
+    raise DatasetError(f"{where}: {name} must be integers, got {a.tolist()!r:.80}")
+  return a.astype(np.int64)
+
+
+def _shaped(a: np.ndarray, n: int, where: str, name: str) -> np.ndarray:
+  if a.size != n or a.ndim > 1:
+    raise DatasetError(f"{where}: {name} must have one value per box ({n}), got shape "
+                       f"{a.shape}")
+  return a.reshape(n)
+
+
 @dataclasses.dataclass(frozen=True, eq=False)
 class Scene:
   """One image of a cluster: berries (ripe and unripe) with boxes and labels.
@@ -43,14 +72,53 @@ class Scene:
   ann_ids: np.ndarray | None = None
 
   def __post_init__(self):
-    n = len(self.boxes)
-    boxes = np.asarray(self.boxes, np.float64).reshape(n, 4)
+    where = f"scene {self.file_name!r}"
+    if not isinstance(self.file_name, str) or not self.file_name:
+      raise DatasetError(f"{where}: file_name must be a non-empty string")
+    for name in ("width", "height"):
+      v = getattr(self, name)
+      if (isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating))
+          or not np.isfinite(v) or v != int(v) or not 0 < v <= MAX_IMAGE_SIDE):
+        raise DatasetError(f"{where}: {name} must be a whole number of pixels in "
+                           f"[1, {MAX_IMAGE_SIDE}], got {v!r}")
+      object.__setattr__(self, name, int(v))
+    boxes = _array(self.boxes, np.float64, where, "boxes")
+    if boxes.size == 0:
+      boxes = boxes.reshape(0, 4)
+    if boxes.ndim != 2 or boxes.shape[1] != 4:
+      raise DatasetError(f"{where}: boxes must have shape (n, 4) [x, y, w, h], got "
+                         f"{boxes.shape}")
+    n = len(boxes)
+    bad = ~np.isfinite(boxes).all(1)
+    if bad.any():
+      raise DatasetError(f"{where}: box {int(np.argmax(bad))} has non-finite values "
+                         f"{boxes[bad][0].tolist()}")
+    bad = (boxes[:, 2] <= 0) | (boxes[:, 3] <= 0)
+    if bad.any():
+      raise DatasetError(f"{where}: box {int(np.argmax(bad))} must have positive width and "
+                         f"height, got {boxes[bad][0].tolist()}")
+    big = np.abs(boxes).max(1) > 4 * MAX_IMAGE_SIDE
+    if big.any():
+      raise DatasetError(f"{where}: box {int(np.argmax(big))} lies far outside any image, "
+                         f"got {boxes[big][0].tolist()}")
     object.__setattr__(self, "boxes", boxes)
-    object.__setattr__(self, "ripe", np.asarray(self.ripe, bool).reshape(n))
-    object.__setattr__(self, "occlusion", np.asarray(self.occlusion, np.int64).reshape(n))
-    object.__setattr__(self, "order", np.asarray(self.order, np.int64).reshape(n))
-    ids = np.full(n, -1, np.int64) if self.ann_ids is None else np.asarray(self.ann_ids, np.int64)
-    object.__setattr__(self, "ann_ids", ids.reshape(n))
+    ripe = _array(self.ripe, None, where, "ripe")
+    if ripe.dtype != bool and not (np.issubdtype(ripe.dtype, np.integer)
+                                   and np.isin(ripe, (0, 1)).all()):
+      raise DatasetError(f"{where}: ripe must be booleans, got dtype {ripe.dtype}")
+    object.__setattr__(self, "ripe", _shaped(ripe.astype(bool), n, where, "ripe"))
+    occ = _shaped(_integers(self.occlusion, where, "occlusion"), n, where, "occlusion")
+    if not np.isin(occ, (UNKNOWN_OCCLUSION, *range(len(OCCLUSION_NAMES)))).all():
+      raise DatasetError(f"{where}: occlusion codes must be -1..{len(OCCLUSION_NAMES) - 1}, "
+                         f"got {sorted(set(occ.tolist()))}")
+    object.__setattr__(self, "occlusion", occ)
+    order = _shaped(_integers(self.order, where, "order"), n, where, "order")
+    if (order < 0).any():
+      raise DatasetError(f"{where}: order labels must be >= 0 (0 = none), got {order.tolist()}")
+    object.__setattr__(self, "order", order)
+    ids = (np.full(n, -1, np.int64) if self.ann_ids is None
+           else _integers(self.ann_ids, where, "ann_ids"))
+    object.__setattr__(self, "ann_ids", _shaped(ids, n, where, "ann_ids"))
 
   @property
   def n(self) -> int:

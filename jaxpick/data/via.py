@@ -83,9 +83,12 @@ def _size(entry, name: str, where: str, image_dir, image_size) -> tuple[int, int
   if image_dir is not None:
     p = pathlib.Path(image_dir) / name
     if p.exists():
-      from PIL import Image
-      with Image.open(p) as im:
-        return im.size
+      from PIL import Image, UnidentifiedImageError
+      try:
+        with Image.open(p) as im:
+          return _checks.image_size(*im.size, f"{where} (image file {p})")
+      except (OSError, UnidentifiedImageError) as e:
+        raise DatasetError(f"{where}: cannot read the image {p} for its size ({e})") from e
   return _checks.image_size(image_size[0], image_size[1], where)
 
 
@@ -118,6 +121,8 @@ def load_via(path, *, image_size: tuple[int, int] = (1280, 720), image_dir=None,
   if not isinstance(data, dict):
     raise DatasetError(f"{path}: expected a VIA object mapping image keys to metadata, got "
                        f"{type(data).__name__}")
+  if not data:
+    raise DatasetError(f"{path}: the VIA file lists no images")
   scenes, skipped, names = [], [], set()
   for pos, (k, entry) in enumerate(data.items()):
     where = f"{path}: entry {k!r}"
@@ -130,7 +135,12 @@ def load_via(path, *, image_size: tuple[int, int] = (1280, 720), image_dir=None,
     names.add(name)
     regions = _checks.require(entry, "regions", where)
     if isinstance(regions, dict):  # VIA 1.x stores regions under string indices
-      regions = [regions[i] for i in sorted(regions, key=lambda s: int(s))]
+      keys = list(regions)
+      bad = [k for k in keys if not str(k).strip().lstrip("+-").isdigit()]
+      if bad:
+        raise DatasetError(f"{where}: VIA 1.x regions must be keyed by region indices "
+                           f"('0', '1', ...), got key {bad[0]!r}")
+      regions = [regions[i] for i in sorted(keys, key=lambda s: int(s))]
     if not isinstance(regions, list):
       raise DatasetError(f"{where}: regions must be a list")
     w, h = _size(entry, name, where, image_dir, image_size)

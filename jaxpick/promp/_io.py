@@ -24,6 +24,7 @@ import math
 import os
 import pathlib
 import re
+import warnings
 
 import jax.numpy as jnp
 import numpy as np
@@ -92,6 +93,23 @@ class LabProMP:
                               jnp.asarray(self.weight_cov(), dtype))
 
 
+MAX_ABS_VALUE = 1e6
+"""Largest |weight| a file may hold (the lab's are below 2,400); s1 (a variance) up to its
+square (the lab's are below 1.6e7)."""
+UNIT_TOLERANCE = 1e-6
+"""How far the norm of a singular vector v1 may be from 1."""
+
+
+def _vector(value) -> tuple[np.ndarray, str]:
+  """A flat list of JSON numbers as float64, or ``(empty, problem)``."""
+  if not isinstance(value, list):
+    return np.zeros(0), f"is {type(value).__name__}, expected a list of numbers"
+  for i, v in enumerate(value):
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+      return np.zeros(0), f"[{i}] is {v!r:.40}, expected a number"
+  return np.asarray(value, np.float64), ""
+
+
 def check_entries(entries, *, space: str = "joint", num_dofs: int = 7,
                   num_basis: int = DEFAULT_NUM_BASIS, width: float = DEFAULT_WIDTH,
                   num_steps: int = DEFAULT_NUM_STEPS, margin: float = DEFAULT_LIMIT_MARGIN,
@@ -123,12 +141,11 @@ def check_entries(entries, *, space: str = "joint", num_dofs: int = 7,
     if not isinstance(e, dict) or "mean_vector" not in e or "covariance_vector" not in e:
       probs.append(f"{tag}: not a dict with 'mean_vector' and 'covariance_vector'")
       continue
-    mv, cv = e["mean_vector"], e["covariance_vector"]
-    try:
-      mv = np.asarray(mv, np.float64).reshape(-1)
-      cv = np.asarray(cv, np.float64).reshape(-1)
-    except (TypeError, ValueError):
-      probs.append(f"{tag}: non-numeric values")
+    mv, mv_bad = _vector(e["mean_vector"])
+    cv, cv_bad = _vector(e["covariance_vector"])
+    if mv_bad or cv_bad:
+      probs += [f"{tag}: {k} {why}" for k, why in (("mean_vector", mv_bad),
+                                                  ("covariance_vector", cv_bad)) if why]
       continue
     if mv.size != num_basis:
       probs.append(f"{tag}: mean_vector has {mv.size} values, expected {num_basis}")
@@ -141,6 +158,15 @@ def check_entries(entries, *, space: str = "joint", num_dofs: int = 7,
       probs.append(f"{tag}: covariance_vector has non-finite values")
     elif cv.size and cv[0] < 0:
       probs.append(f"{tag}: negative singular value s1 = {cv[0]:g}")
+    if np.all(np.isfinite(mv)) and np.abs(mv).max(initial=0) > MAX_ABS_VALUE:
+      probs.append(f"{tag}: mean_vector has values beyond +-{MAX_ABS_VALUE:g} "
+                   f"(max |w| = {np.abs(mv).max():.3g})")
+    if np.all(np.isfinite(cv)) and cv.size == num_basis + 1:
+      if cv[0] > MAX_ABS_VALUE ** 2:
+        probs.append(f"{tag}: singular value s1 = {cv[0]:.3g} beyond {MAX_ABS_VALUE ** 2:g}")
+      norm = float(np.linalg.norm(cv[1:]))
+      if abs(norm - 1) > UNIT_TOLERANCE:
+        probs.append(f"{tag}: singular vector v1 has norm {norm:.6g}, expected 1")
     if mv.size == num_basis and np.all(np.isfinite(mv)):
       means.append(mv)
   if len(means) == len(entries) == num_dofs and num_dofs > 1:
@@ -192,9 +218,12 @@ def read_lab_promp(path, *, space: str | None = None, strict: bool = True, **che
   if space is None:
     space = "task" if path.parent.name.startswith("task") else "joint"
   try:
-    entries = json.loads(path.read_text())
-  except json.JSONDecodeError as e:
-    raise CorruptProMPError(path, [f"invalid JSON: {e}"]) from e
+    entries = json.loads(path.read_text(encoding="utf-8"))
+  except FileNotFoundError as e:
+    raise DatasetError(f"{path}: ProMP file not found") from e
+  except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as e:
+    why = "not UTF-8 text" if isinstance(e, UnicodeDecodeError) else str(e)[:200]
+    raise CorruptProMPError(path, [f"invalid JSON ({type(e).__name__}: {why})"]) from None
   return parse_entries(entries, name=path.stem, path=str(path), space=space, strict=strict,
                        **check_kw)
 
@@ -234,25 +263,43 @@ def load_lab_promps(folder=None, *, space: str = "joint", **check_kw) -> LabProM
     space: ``"joint"`` or ``"task"``.
     **check_kw: forwarded to :func:`check_entries`.
 
+  Every corrupt file is skipped and recorded in ``corrupt``; one
+  :class:`~jaxpick.data.DatasetWarning` counts them and names the first few with their
+  first problem.
+
   Returns:
     :class:`LabProMPSet`; nothing corrupt is ever in ``sound``.
 
   Raises:
-    FileNotFoundError: when the folder is missing or holds no JSON file.
+    DatasetError: when the folder is missing, holds no JSON file or no sound one (naming the
+      folder and the first problems).
   """
+  if space not in SPACES:
+    raise ValueError(f"space must be one of {SPACES}, got {space!r}")
   if folder is None:
     from jaxpick._paths import data_path
     folder = data_path("franka_rtp_promp", _SPACE_DIRS[space])
   folder = pathlib.Path(folder)
-  files = sorted(folder.glob("*.json"), key=_natural_key)
+  if not folder.is_dir():
+    raise DatasetError(f"{folder}: ProMP folder not found")
+  files = sorted((f for f in folder.glob("*.json") if f.is_file()), key=_natural_key)
   if not files:
-    raise FileNotFoundError(f"load_lab_promps: no *.json files in {folder}")
+    raise DatasetError(f"{folder}: no *.json ProMP files in this folder")
   sound, corrupt = [], {}
   for f in files:
     try:
       sound.append(read_lab_promp(f, space=space, **check_kw))
     except CorruptProMPError as e:
       corrupt[f.stem] = e.problems
+  examples = "; ".join(f"{k}.json: {v[0]}" for k, v in list(corrupt.items())[:3])
+  if not sound:
+    raise DatasetError(f"{folder}: none of the {len(files)} ProMP files is sound ({examples}"
+                       f"{', ...' if len(corrupt) > 3 else ''})")
+  if corrupt:
+    from jaxpick.data import DatasetWarning
+    warnings.warn(DatasetWarning(
+        f"{folder}: skipped {len(corrupt)} of {len(files)} ProMP files that failed the checks "
+        f"({examples}{', ...' if len(corrupt) > 3 else ''})"), stacklevel=2)
   return LabProMPSet(folder=str(folder), sound=tuple(sound), corrupt=corrupt)
 
 

@@ -614,6 +614,10 @@ def promp_report(data_dir=None, demos=None, out_dir="runs/promp", *, seed: int =
   Returns:
     The report dict (also written to ``out_dir/report.json``).
   """
+  if isinstance(num_samples, bool) or not isinstance(num_samples, int) or num_samples < 1:
+    raise ValueError(f"promp_report: num_samples must be an integer >= 1, got {num_samples!r}")
+  if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+    raise ValueError(f"promp_report: seed must be an integer >= 0, got {seed!r}")
   out_dir = pathlib.Path(out_dir)
   os.makedirs(out_dir, exist_ok=True)
   root = jax.random.key(seed)

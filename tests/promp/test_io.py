@@ -8,6 +8,7 @@ import pytest
 
 from jaxpick import promp
 from jaxpick._paths import data_path
+from jaxpick.data import DatasetWarning
 
 
 def _real_folder(space="joint"):
@@ -108,7 +109,8 @@ def test_real_joint_files_corrupt_ones_are_reported():
     means = np.array([e["mean_vector"] for e in json.loads(f.read_text())])
     if np.all(means == means[0]):
       identical.add(f.stem)
-  s = promp.load_lab_promps(folder, space="joint")
+  with pytest.warns(DatasetWarning, match="skipped 5 of 100 ProMP files"):
+    s = promp.load_lab_promps(folder, space="joint")
   assert s.num_files == 100
   assert set(s.corrupt) == identical and len(identical) == 5
   assert all(any("identical" in p for p in s.corrupt[k]) for k in identical)
