@@ -592,7 +592,8 @@ def default_goal_config_fn():
 
 def promp_report(data_dir=None, demos=None, out_dir="runs/promp", *, seed: int = 0,
                  num_samples: int = 64, validate_fn: Callable | None | str = "auto",
-                 goal_config_fn: Callable | None | str = "auto", lab_pseudo: bool = True) -> dict:
+                 goal_config_fn: Callable | None | str = "auto", lab_pseudo: bool = True,
+                 progress: bool = False) -> dict:
   """Runs the ProMP evaluation and writes ``report.json`` and PNG plots to ``out_dir``.
 
   Args:
@@ -610,6 +611,8 @@ def promp_report(data_dir=None, demos=None, out_dir="runs/promp", *, seed: int =
       ``"auto"`` uses ``jaxpick.sim.goal_configuration`` if it exists; ``None`` validates
       unconditioned samples only.
     lab_pseudo: also run the demo-set analysis on pseudo-demos drawn from the lab files.
+    progress: report each finished part (a bar on a terminal, log lines when piped; see
+      :func:`jaxpick._progress.progress`).
 
   Returns:
     The report dict (also written to ``out_dir/report.json``).
@@ -633,6 +636,13 @@ def promp_report(data_dir=None, demos=None, out_dir="runs/promp", *, seed: int =
             "the lab-file part of the ProMP report is skipped.")
   rep = {"backend": jax.default_backend(), "device": str(jax.devices()[0])}
   t0 = time.perf_counter()
+  from jaxpick._progress import progress as _progress
+  bar = _progress(total=4, desc="ProMP report", unit="parts", enabled=progress)
+
+  def done(part: str) -> None:
+    bar.set_postfix(done=part, s=f"{time.perf_counter() - t0:.0f}")
+    bar.update(1)
+
   records = []
   if data_dir:  # None (not found) or False: skip the lab files
     data_dir = pathlib.Path(data_dir)
@@ -642,6 +652,7 @@ def promp_report(data_dir=None, demos=None, out_dir="runs/promp", *, seed: int =
     if (data_dir / "task_space").is_dir():
       rep["lab_task_space"], _ = lab_files_report(data_dir / "task_space", space="task",
                                                   key=jax.random.fold_in(root, 1))
+  done("lab files")
   if lab_pseudo and records:
     q, n, cid, tid = lab_pseudo_demos(records, key=jax.random.fold_in(root, 2))
     targets = None
@@ -654,6 +665,7 @@ def promp_report(data_dir=None, demos=None, out_dir="runs/promp", *, seed: int =
         q, n, cid, tid, key=jax.random.fold_in(root, 3), num_samples=num_samples,
         name="lab_resampled", out_dir=out_dir, targets=targets, validate_fn=validate_fn,
         goal_config_fn=goal_config_fn)
+  done("lab resampled")
   if demos is None and pathlib.Path("runs/demos/demos.npz").is_file():
     demos = "runs/demos/demos.npz"
   if demos:  # None (none found) or False: no demonstration part
@@ -665,11 +677,14 @@ def promp_report(data_dir=None, demos=None, out_dir="runs/promp", *, seed: int =
         out_dir=out_dir, targets=dd.get("goal_pos", dd["target_pos"]), validate_fn=validate_fn,
         goal_config_fn=goal_config_fn)
     rep["sim_demos"]["path"] = str(demos)
+  done("simulated demos")
   rep["validation_hook"] = ("jaxpick.sim.validate" if validate_fn is default_validate_fn()
                             and validate_fn is not None else
                             ("custom" if validate_fn is not None else "none (not available)"))
   rep["seconds"] = time.perf_counter() - t0
   (out_dir / "report.json").write_text(json.dumps(rep, indent=1, default=_json_default))
+  done("report.json")
+  bar.close()
   return rep
 
 

@@ -50,8 +50,10 @@ class RunCheckpoints:
     path = self.dir / "config.json"
     if path.exists():
       try:
-        old = json.loads(path.read_text())
-      except (OSError, json.JSONDecodeError) as e:
+        old = json.loads(path.read_text(encoding="utf-8"))
+        if not isinstance(old, dict):
+          raise json.JSONDecodeError("not a JSON object", "", 0)
+      except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
         raise CheckpointError(f"{path}: unreadable config beside the checkpoints ({e})") from e
       diff = sorted(k for k in set(old) | set(self.config)
                     if k not in COSMETIC and old.get(k) != self.config.get(k))
@@ -73,8 +75,16 @@ class RunCheckpoints:
   def latest_step(self) -> int | None:
     return self.latest.latest_step()
 
+  def best_step(self) -> int | None:
+    return self.best.latest_step()
+
   def save(self, which: str, step: int, state: Any, meta: dict) -> None:
+    """Saves ``(state, meta)`` as ``step``; a step already on disk (a resumed run redoing
+    an epoch that was checkpointed before the interruption) is replaced."""
     mgr = self.latest if which == "latest" else self.best
+    if step in mgr.all_steps():
+      mgr.wait_until_finished()
+      mgr.delete(step)
     mgr.save(step, args=ocp.args.Composite(state=ocp.args.StandardSave(state),
                                            meta=ocp.args.JsonSave(meta)), force=True)
 
@@ -94,9 +104,13 @@ class RunCheckpoints:
       out = mgr.restore(step, args=ocp.args.Composite(state=ocp.args.StandardRestore(abstract),
                                                       meta=ocp.args.JsonRestore()))
     except Exception as e:  # orbax raises many types for corrupt / mismatched files
-      raise CheckpointError(f"{where}/{step}: cannot restore the checkpoint "
-                            f"({type(e).__name__}: {str(e)[:300]})") from e
-    return out["state"], dict(out["meta"])
+      raise CheckpointError(f"{where}/{step}: cannot restore the checkpoint: {_why(e)} "
+                            "(run with --debug for the full error)") from e
+    meta = out["meta"]
+    if not isinstance(meta, dict) or not {"epoch", "history"} <= set(meta):
+      raise CheckpointError(f"{where}/{step}/meta: not a jaxpick training record (keys "
+                            f"{sorted(meta) if isinstance(meta, dict) else type(meta).__name__})")
+    return out["state"], dict(meta)
 
   def wait(self) -> None:
     self.latest.wait_until_finished()
@@ -106,6 +120,21 @@ class RunCheckpoints:
     self.wait()
     self.latest.close()
     self.best.close()
+
+
+def _why(e: BaseException) -> str:
+  """A one-line reason for a failed Orbax restore (Orbax and TensorStore errors are long)."""
+  text = f"{type(e).__name__}: {e}"
+  low = text.lower()
+  if any(w in low for w in ("tree structure", "structure mismatch", "shape", "dtype",
+                            "missing key", "keyerror", "not found in checkpoint")):
+    kind = "it does not match the model of the saved config"
+  elif any(w in low for w in ("no such file", "not found", "does not exist", "notfound")):
+    kind = "files are missing"
+  else:
+    kind = "files are truncated or corrupt"
+  first = " ".join(text.split())
+  return f"{kind} ({first[:160]}{'...' if len(first) > 160 else ''})"
 
 
 def read_config(checkpoint_dir: str | os.PathLike) -> dict[str, Any]:
@@ -118,7 +147,10 @@ def read_config(checkpoint_dir: str | os.PathLike) -> dict[str, Any]:
   for c in (p / "config.json", p / "checkpoints" / "config.json", p.parent / "config.json"):
     if c.exists():
       try:
-        return json.loads(c.read_text())
-      except json.JSONDecodeError as e:
+        d = json.loads(c.read_text(encoding="utf-8"))
+      except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
         raise CheckpointError(f"{c}: unreadable config ({e})") from e
+      if not isinstance(d, dict):
+        raise CheckpointError(f"{c}: the config is not a JSON object")
+      return d
   raise CheckpointError(f"{p}: no config.json found (is this a jaxpick training work dir?)")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import logging
 import os
 import pathlib
 import time
@@ -11,6 +12,7 @@ from collections.abc import Sequence
 import jax
 import numpy as np
 
+from jaxpick._progress import progress
 from jaxpick.data.scene import Scene
 from jaxpick.graphs import Budget, budget_for, scenes_to_graphs
 from jaxpick.train._checkpoint import RunCheckpoints
@@ -18,6 +20,8 @@ from jaxpick.train._config import TrainConfig
 from jaxpick.train._evaluate import baseline_metrics, ranks_from_scores, scheduler_metrics
 from jaxpick.train._steps import (TrainState, create_optimizer, init_state, predict,
                                   train_step)
+
+log = logging.getLogger("jaxpick.train")
 
 
 def load_scenes(instances: str | None, unripe: str | None, split: str) -> list[Scene]:
@@ -45,7 +49,15 @@ class Data:
 
   def __init__(self, config: TrainConfig, train: Sequence[Scene], val: Sequence[Scene] | None):
     gcfg = config.graph_config()
+    if not train:
+      from jaxpick.data.scene import DatasetError
+      raise DatasetError("no training scenes (an empty file, or every scene skipped)")
     fit_idx, hold_idx = split_holdout(len(train), config.holdout_fraction, config.split_seed)
+    if len(fit_idx) == 0 or len(hold_idx) == 0:
+      from jaxpick.train._config import ConfigError
+      raise ConfigError(f"holdout_fraction={config.holdout_fraction} of {len(train)} training "
+                        f"scenes leaves {len(fit_idx)} to fit and {len(hold_idx)} to hold out; "
+                        "both need at least one scene")
     self.fit_scenes = [train[i] for i in fit_idx]
     self.hold_scenes = [train[i] for i in hold_idx]
     self.fit, self.fit_scenes = scenes_to_graphs(self.fit_scenes, gcfg, seed=config.split_seed,
@@ -101,7 +113,10 @@ def train_and_evaluate(config: TrainConfig, workdir: str | os.PathLike, *,
 
   Resuming: if ``workdir`` holds checkpoints of the same config, training continues after the
   last saved epoch and reproduces the uninterrupted run (data order from (seed, epoch),
-  dropout keys from ``fold_in(root, step)``).
+  dropout keys from ``fold_in(root, step)``): the parameters, ``metrics.jsonl`` (rewritten
+  from the checkpointed history, so no row is duplicated or lost) and ``report.json`` (but
+  ``train_seconds``) are those of a run that was never interrupted. Without the latest
+  checkpoint it resumes from the best one; what it resumed is logged on ``jaxpick.train``.
 
   Args:
     config: the run's :class:`TrainConfig`.
@@ -140,22 +155,18 @@ def train_and_evaluate(config: TrainConfig, workdir: str | os.PathLike, *,
   from jaxpick.graphs import pad_batch
   example = pad_batch(data.fit[:1], data.budget)
   state = init_state(model, tx, example, key=init_key)
-  meta = _meta_default()
-  if ckpt.latest_step() is not None:
-    state, meta = ckpt.restore("latest", state)
+  log_path = workdir / "metrics.jsonl"
+  state, meta = _resume(ckpt, state, log_path)
+  _write_metrics(log_path, meta["history"])   # the checkpoint's rows: no duplicate, none lost
   mesh = None
   if config.data_parallel:
     from jaxpick.train._parallel import (data_parallel_train_step, make_mesh, replicate, shard,
                                          stacked_batches)
     mesh = make_mesh()
     state = replicate(state, mesh)
-  log_path = workdir / "metrics.jsonl"
-  if meta["epoch"] == 0 and log_path.exists():
-    log_path.unlink()
 
-  from tqdm.auto import tqdm
-  bar = tqdm(total=config.epochs, initial=meta["epoch"], disable=not config.progress,
-             desc="train GAT", unit="epoch", leave=False)
+  bar = progress(total=config.epochs, initial=meta["epoch"], enabled=config.progress,
+                 desc=f"train GAT ({workdir})", unit="epoch")
   from jaxpick.graphs import batches, to_device
   epoch = meta["epoch"]
   while epoch < config.epochs and not meta["stopped"]:
@@ -181,8 +192,7 @@ def train_and_evaluate(config: TrainConfig, workdir: str | os.PathLike, *,
       rec.update({f"holdout_{k}": hm[k] for k in
                   ("first_pick_accuracy", "precision", "recall", "diagonal", "kendall_tau")})
       meta["history"].append(rec)
-      with open(log_path, "a", encoding="utf-8") as fh:
-        fh.write(json.dumps(rec) + "\n")
+      _write_metrics(log_path, meta["history"])
       value = _select_value(hm, config.select_metric)
       if meta["best_value"] is None or value > meta["best_value"]:
         meta.update(best_value=value, best_epoch=epoch, bad_evals=0)
@@ -226,9 +236,57 @@ def train_and_evaluate(config: TrainConfig, workdir: str | os.PathLike, *,
           easiness_ranks=heuristic_ranks(data.val_scenes, "easiness"), split="val",
           history=meta["history"])
   report["params_count"] = int(sum(np.size(x) for x in jax.tree.leaves(best_state.params)))
-  (workdir / "report.json").write_text(json.dumps(report, indent=1))
+  write_text_atomic(workdir / "report.json", json.dumps(report, indent=1))
   report["params"] = best_state.params
   return report
+
+
+def write_text_atomic(path: pathlib.Path, text: str) -> None:
+  """Writes ``text`` to ``path`` through a temporary file and a rename: a reader (or a run
+  killed half-way) sees the old file or the new one, never a part."""
+  path = pathlib.Path(path)
+  tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+  with open(tmp, "w", encoding="utf-8") as fh:
+    fh.write(text)
+    fh.flush()
+    os.fsync(fh.fileno())
+  os.replace(tmp, path)
+
+
+def _write_metrics(path: pathlib.Path, history: list[dict]) -> None:
+  """``metrics.jsonl``: one JSON line per evaluation, rewritten from the checkpointed history.
+
+  Written whole (atomically) rather than appended, so an interruption between the write and
+  the next checkpoint cannot leave a row that the resumed run writes again.
+  """
+  if not history:
+    path.unlink(missing_ok=True)
+    return
+  write_text_atomic(path, "".join(json.dumps(rec) + "\n" for rec in history))
+
+
+def _resume(ckpt: RunCheckpoints, state: TrainState, log_path: pathlib.Path):
+  """``(state, meta)`` to continue from: the latest checkpoint, else the best one, else new.
+
+  Says what it resumed on the ``jaxpick.train`` logger (a missing latest checkpoint, or a
+  log without checkpoints, as warnings).
+  """
+  latest, best = ckpt.latest_step(), ckpt.best_step()
+  if latest is not None:
+    state, meta = ckpt.restore("latest", state)
+    log.info("%s: resuming after epoch %d (step %d) from %s", ckpt.workdir, meta["epoch"],
+             int(state.step), ckpt.dir / "latest" / str(latest))
+    return state, meta
+  if best is not None:
+    state, meta = ckpt.restore("best", state)
+    log.warning("%s: the latest checkpoint is missing; resuming after epoch %d from the best "
+                "checkpoint %s (the epochs after it are trained again)", ckpt.workdir,
+                meta["epoch"], ckpt.dir / "best" / str(best))
+    return state, meta
+  if log_path.exists() and log_path.stat().st_size:
+    log.warning("%s: no checkpoint to resume from; training from scratch (the old %s is "
+                "replaced)", ckpt.workdir, log_path.name)
+  return state, _meta_default()
 
 
 def _batch_sizes(graphs, budget, config, epoch):
@@ -305,6 +363,6 @@ def train_ensemble(config: TrainConfig, workdir: str | os.PathLike, n_models: in
         easiness_ranks=heuristic_ranks(data.val_scenes, "easiness"), split="val",
         history=history)
   out["train_seconds"] = time.time() - t0
-  (workdir / "report.json").write_text(json.dumps(out, indent=1))
+  write_text_atomic(workdir / "report.json", json.dumps(out, indent=1))
   out["params"] = params
   return out

@@ -18,6 +18,8 @@ from jaxpick.train._steps import create_optimizer, init_state
 
 
 def _workdir_of(path: pathlib.Path) -> pathlib.Path:
+  if not path.exists():
+    raise CheckpointError(f"{path}: no such checkpoint file or folder")
   for p in (path, path.parent, path.parent.parent):
     if (p / "checkpoints" / "config.json").exists():
       return p
@@ -33,7 +35,11 @@ def restore_params(checkpoint: str | os.PathLike, which: str = "best"):
   """
   wd = _workdir_of(pathlib.Path(checkpoint))
   d = read_config(wd / "checkpoints")
-  config = config_from_dict(d, source=os.fspath(wd / 'checkpoints' / 'config.json'))
+  src = os.fspath(wd / "checkpoints" / "config.json")
+  try:
+    config = config_from_dict(d, source=src)
+  except ValueError as e:
+    raise CheckpointError(f"the checkpoint's config does not load: {e}") from e
   model = config.model()
   # a target with the right structure: a two-berry dummy scene through the same graph config
   dummy = Scene(file_name="dummy", width=100, height=100, boxes=[[10, 10, 5, 5], [40, 40, 5, 5]],

@@ -6,6 +6,8 @@ import jax
 import numpy as np
 import pytest
 
+from jaxpick.data import DatasetWarning
+
 from jaxpick.promp import report
 from tests.promp.helpers import synthetic_demos
 
@@ -77,7 +79,8 @@ def test_goal_conditioned_samples_end_at_the_goal_configuration(key):
 
 @pytest.mark.slow
 def test_eval_script_end_to_end(tmp_path):
-  from scripts.eval_promp import main
-  rep = main(["--out", str(tmp_path), "--no-validate"])
+  from jaxpick.cli.promp import run
+  with pytest.warns(DatasetWarning, match="skipped 5 of 100"):
+    rep = run(["--out", str(tmp_path), "--no-validate"])
   assert rep["lab_joint_space"]["num_corrupt"] == 5
   assert (tmp_path / "report.json").is_file()

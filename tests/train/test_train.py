@@ -82,8 +82,10 @@ def test_end_to_end_tiny_resume_checkpoints_and_eval(tmp_path):
     p.write_bytes(b"\x00garbage" * 3)
   with pytest.raises(CheckpointError, match="cannot restore"):
     restore_params(bad, which="latest")
-  with pytest.raises(CheckpointError, match="not a jaxpick training work dir"):
+  with pytest.raises(CheckpointError, match="nowhere: no such checkpoint"):
     restore_params(tmp_path / "nowhere")
+  with pytest.raises(CheckpointError, match="not a jaxpick training work dir"):
+    restore_params(tmp_path)
   # 4
   ev = evaluate_checkpoint(wd, val, tmp_path / "eval", plots=False, n_shuffles=2)
   assert set(ev["baselines"]) >= {"min_max", "easiness", "random_shuffled"}
