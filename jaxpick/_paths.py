@@ -13,10 +13,24 @@ class DataNotFoundError(FileNotFoundError):
   """The bundled real data folder could not be found."""
 
 
+def _from_env() -> pathlib.Path | None:
+  """``$JAXPICK_DATA`` when set; a value that is not a folder is an error naming it."""
+  value = os.environ.get(ENV_VAR)
+  if value is None or not value.strip():
+    return None
+  p = pathlib.Path(value).expanduser()
+  if not p.is_dir():
+    raise DataNotFoundError(f"${ENV_VAR}={value}: no such folder (set it to the folder that "
+                            "holds strawberry_scheduling/, franka_rtp_promp/ and "
+                            "mujoco_menagerie/, or unset it)")
+  return p
+
+
 def _candidates() -> list[pathlib.Path]:
   out = []
-  if os.environ.get(ENV_VAR):
-    out.append(pathlib.Path(os.environ[ENV_VAR]).expanduser())
+  env = _from_env()
+  if env is not None:
+    return [env.resolve()]
   out.append(PROJECT_ROOT.parent / "shared" / "data")
   out.append(pathlib.Path.cwd().parent / "shared" / "data")
   return list(dict.fromkeys(p.resolve() for p in out))  # drop repeats, keep the order
@@ -25,14 +39,16 @@ def _candidates() -> list[pathlib.Path]:
 def data_root(required: bool = True) -> pathlib.Path | None:
   """Returns the folder holding the real data sets.
 
-  Looks, in order, at ``$JAXPICK_DATA``, ``<project root>/../shared/data`` and
+  Uses ``$JAXPICK_DATA`` when it is set (only it: a value that is not a folder is an error,
+  even with ``required=False``), else looks at ``<project root>/../shared/data`` and
   ``<cwd>/../shared/data``.
 
   Args:
     required: raise if no folder is found (else return ``None``).
 
   Raises:
-    DataNotFoundError: naming every place searched, when ``required``.
+    DataNotFoundError: naming every place searched, when ``required``; naming
+      ``$JAXPICK_DATA`` when it is set to something that is not a folder.
   """
   cands = _candidates()
   for c in cands:

@@ -1,56 +1,12 @@
 #!/usr/bin/env python
-"""Harvests the simulated plants: schedule -> target -> ProMP -> validated reach, per pick.
+"""``jaxpick-harvest``: see ``jaxpick/cli/harvest.py`` (or ``python scripts/harvest.py --help``)."""
 
-Usage:
-  python scripts/harvest.py [--out runs/harvest] [--clusters 0 1 2 3 4]
-      [--schedulers min_max easiness] [--gat runs/gat] [--modes pick_one pick_all]
-      [--demos runs/demos/demos.npz] [--samples 16] [--pixel-noise 2] [--depth-noise 0.005]
-      [--view look_at|home] [--backend auto|mjx|mujoco] [--dense]
-
-Writes ``<out>/report.json`` and one picture per scheduler and mode (the first cluster); prints
-a table. The work is done by :func:`jaxpick.pipeline.report.harvest_report`.
-"""
-
-import argparse
 import pathlib
 import sys
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 
-
-def main(argv=None):
-  from jaxpick.pipeline.report import DENSE, HEURISTICS, format_harvest_report, harvest_report
-  ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-  ap.add_argument("--out", default="runs/harvest")
-  ap.add_argument("--clusters", type=int, nargs="+", default=[0, 1, 2, 3, 4])
-  ap.add_argument("--schedulers", nargs="+", default=list(HEURISTICS),
-                  help=f"heuristics, of {HEURISTICS}")
-  ap.add_argument("--gat", default=None, help="a trained GAT work dir (adds the 'gat' scheduler)")
-  ap.add_argument("--modes", nargs="+", default=["pick_one", "pick_all"])
-  ap.add_argument("--demos", default=None, help="demonstration .npz (default: "
-                  "runs/demos/demos.npz if it exists, else generated)")
-  ap.add_argument("--samples", type=int, default=16, help="trajectories validated per reach")
-  ap.add_argument("--pixel-noise", type=float, default=2.0, help="detector noise, px")
-  ap.add_argument("--depth-noise", type=float, default=0.005, help="depth noise, m")
-  ap.add_argument("--view", default="look_at", choices=["look_at", "home"])
-  ap.add_argument("--backend", default="auto", choices=["auto", "mjx", "mujoco"])
-  ap.add_argument("--seed", type=int, default=0)
-  ap.add_argument("--dense", action="store_true",
-                  help="denser, deeper plants whose berries hide each other (report.DENSE)")
-  a = ap.parse_args(argv)
-  bad = set(a.schedulers) - set(HEURISTICS)
-  if bad:
-    ap.error(f"--schedulers: unknown {sorted(bad)}; choose from {HEURISTICS} (and --gat DIR)")
-  if a.gat is not None and not pathlib.Path(a.gat).is_dir():
-    ap.error(f"--gat: {a.gat} is not a folder (a scripts/train_gat.py work dir)")
-  rep = harvest_report(a.out, demos=a.demos, clusters=a.clusters, schedulers=a.schedulers,
-                       gat_checkpoint=a.gat, modes=a.modes, seed=a.seed, num_samples=a.samples,
-                       pixel_noise=a.pixel_noise, depth_noise=a.depth_noise,
-                       backend=a.backend, view=a.view, plant_kwargs=DENSE if a.dense else None)
-  print(format_harvest_report(rep))
-  print(f"report: {a.out}/report.json")
-  return rep
-
+from jaxpick.cli.harvest import main  # noqa: E402
 
 if __name__ == "__main__":
-  main()
+  sys.exit(main())

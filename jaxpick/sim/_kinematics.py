@@ -123,8 +123,34 @@ def _ee_pose_one(q, chain=None):
   return p, r
 
 
+def _concrete_joint_angles(q, where: str = "jaxpick.sim"):
+  """Checks joint angles given as concrete values (not traced): numeric, finite, (..., 7).
+
+  Traced values (inside ``jit``/``vmap``) pass through unchecked: a check there would be a
+  data-dependent branch. Raises ``ValueError`` naming the first bad row.
+  """
+  if isinstance(q, jax.core.Tracer):
+    return q
+  try:
+    a = np.asarray(q)
+  except (TypeError, ValueError) as e:
+    raise ValueError(f"{where}: joint angles must be an array of numbers ({e})") from None
+  if a.dtype.kind not in "biuf":
+    raise ValueError(f"{where}: joint angles must be numbers, got dtype {a.dtype}")
+  if a.shape[-1:] != (7,):
+    raise ValueError(f"{where}: joint angles must have a last axis of 7, got shape {a.shape}")
+  if a.size == 0:
+    raise ValueError(f"{where}: no joint angles given (shape {a.shape})")
+  flat = a.reshape(-1, 7)
+  bad = np.flatnonzero(~np.isfinite(flat).all(1))
+  if bad.size:
+    raise ValueError(f"{where}: joint angles are not finite in row {bad[0]} of {len(flat)} "
+                     f"({flat[bad[0]].tolist()})")
+  return q
+
+
 def _batched(fn, q):
-  q = jnp.asarray(q)
+  q = jnp.asarray(_concrete_joint_angles(q))
   if q.shape[-1:] != (7,):
     raise ValueError(f"jaxpick.sim: joint angles must have a last axis of 7, got shape {q.shape}")
   if not jnp.issubdtype(q.dtype, jnp.floating):

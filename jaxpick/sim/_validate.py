@@ -176,8 +176,19 @@ def _compiled(kind: str, scene_xml: str, substeps: int, thr: Thresholds, n_dev: 
 
 
 def _check_inputs(trajectories, targets):
-  traj = np.asarray(trajectories)
-  tg = np.asarray(targets)
+  arrays = []
+  for name, a in (("trajectories", trajectories), ("targets", targets)):
+    try:
+      a = np.asarray(a)
+    except (TypeError, ValueError) as e:
+      raise ValueError(f"jaxpick.sim.validate: {name} must be an array of numbers "
+                       f"({e})") from None
+    if a.dtype.kind not in "biuf":
+      raise ValueError(f"jaxpick.sim.validate: {name} must be numbers, got dtype {a.dtype}")
+    arrays.append(a)
+  traj, tg = arrays
+  if traj.ndim == 3 and traj.shape[0] == 0:
+    raise ValueError("jaxpick.sim.validate: an empty batch (0 trajectories) to validate")
   if traj.ndim != 3 or traj.shape[2] != 7 or traj.shape[1] < 2:
     raise ValueError(f"jaxpick.sim.validate: trajectories must be (N, T >= 2, 7), got "
                      f"{traj.shape}")

@@ -1,20 +1,14 @@
-"""scripts/report_heuristics.py: real data by default, synthetic fallback when absent."""
-
-import importlib.util
-import pathlib
+"""jaxpick-heuristics (scripts/report_heuristics.py): real data by default, synthetic fallback
+when absent."""
 
 import pytest
 
 from jaxpick._paths import DataNotFoundError
 
-SCRIPT = pathlib.Path(__file__).resolve().parents[2] / "scripts" / "report_heuristics.py"
-
 
 def _load():
-  spec = importlib.util.spec_from_file_location("report_heuristics", SCRIPT)
-  mod = importlib.util.module_from_spec(spec)
-  spec.loader.exec_module(mod)
-  return mod
+  from jaxpick.cli import heuristics
+  return heuristics
 
 
 def test_falls_back_to_synthetic_scenes_and_says_so(tmp_path, monkeypatch, capsys):
@@ -24,7 +18,7 @@ def test_falls_back_to_synthetic_scenes_and_says_so(tmp_path, monkeypatch, capsy
     raise DataNotFoundError("no data here (test)")
 
   monkeypatch.setattr(jaxpick.data, "real_data_paths", absent)
-  rep = _load().main(["--out", str(tmp_path), "--shuffles", "2", "--synthetic-scenes", "12"])
+  rep = _load().run(["--out", str(tmp_path), "--shuffles", "2", "--synthetic-scenes", "12"])
   err = capsys.readouterr()
   assert "SYNTHETIC" in err.err and "not the real validation figures" in err.err
   assert rep["split"] == "synthetic" and rep["n_scenes"] == 12
@@ -34,7 +28,7 @@ def test_falls_back_to_synthetic_scenes_and_says_so(tmp_path, monkeypatch, capsy
 def test_reads_a_given_coco_file(tmp_path, capsys):
   from jaxpick.data import synthetic
   out = synthetic.write_dataset(tmp_path / "ds", 8, seed=3, images=False)
-  rep = _load().main(["--data", out["train"], "--unripe", out["unripe"], "--out",
+  rep = _load().run(["--data", out["train"], "--unripe", out["unripe"], "--out",
                       str(tmp_path / "rep"), "--shuffles", "2"])
   assert rep["n_scenes"] == 8 and rep["split"] == out["train"]
   assert "random order" in capsys.readouterr().out

@@ -1,0 +1,193 @@
+"""The README main job (``make demo``): scheduling heuristics, the GAT scheduler and ProMPs.
+
+Runs, on the bundled real data in ``../shared/data`` (or ``$JAXPICK_DATA``):
+
+1. the heuristic report on the real validation split (``runs/heuristics``);
+2. the GAT scheduler, trained on the real training split and reported beside the heuristics
+   (``runs/gat``; an ensemble of 5 seeds by default, ``--gat-models 1`` for one model);
+3. the simulated demonstration set (``runs/demos/demos.npz``, written once) and the ProMP
+   report on the real lab distributions and on those demonstrations, with sampled
+   trajectories validated in simulation (``runs/promp``);
+4. the harvest pipeline on the five simulated plants (``runs/harvest``): detections ->
+   schedule (min-max and the GAT just trained) -> target -> goal-conditioned ProMP samples
+   validated with the plant -> pick, in Pick-One and Pick-All mode.
+
+Where the real data is absent it says so and uses synthetic scenes for steps 1-2 (and skips
+the real ProMP files). Every step writes JSON and PNG files; a summary is printed at the end.
+
+  python scripts/main_job.py [--out runs] [--skip heuristics,gat,promp,harvest] [--gat-models 5]
+"""
+
+from __future__ import annotations
+
+import json
+import pathlib
+import time
+
+from jaxpick.cli._common import command, make_parser, positive_int
+
+STEPS = ("heuristics", "gat", "promp", "harvest")
+
+
+def _banner(text: str) -> None:
+  print(f"\n{'=' * 78}\n{text}\n{'=' * 78}", flush=True)
+
+
+def run_heuristics(out: pathlib.Path) -> dict:
+  from jaxpick.schedule.report import default_report
+  return default_report(out / "heuristics")
+
+
+def run_gat(out: pathlib.Path, n_models: int, real: bool) -> dict:
+  from jaxpick.train import format_report, load_config, train_and_evaluate, train_ensemble
+  config = load_config("default.json")
+  kwargs = {}
+  if not real:
+    from jaxpick.data import synthetic
+    print("jaxpick: real scheduling data not found: training the GAT on 600 synthetic scenes "
+          "and reporting on 120 others (a demo of the tool, not a result).")
+    kwargs = dict(train_scenes=synthetic.generate_scenes(600, seed=1),
+                  val_scenes=synthetic.generate_scenes(120, seed=2))
+  from jaxpick.train import CheckpointError
+  workdir = out / "gat"
+  train = ((lambda w: train_ensemble(config, w, n_models, **kwargs)) if n_models > 1 else
+           (lambda w: train_and_evaluate(config, w, **kwargs)))
+  try:
+    report = train(workdir)   # resumes / re-evaluates an earlier run of the same config
+  except CheckpointError as e:
+    # An earlier run of another config lives there: keep it, train into a fresh folder.
+    workdir = out / f"gat_{time.strftime('%Y%m%d_%H%M%S')}"
+    print(f"jaxpick: {e}\nkeeping that run and training into {workdir}")
+    report = train(workdir)
+  report.pop("params", None)
+  report["workdir"] = str(workdir)
+  print(format_report(report))
+  return report
+
+
+def run_promp(out: pathlib.Path) -> dict:
+  import jax
+  from jaxpick import sim
+  from jaxpick.promp.report import format_promp_report, promp_report
+  demos_path = out / "demos" / "demos.npz"
+  try:
+    sim.model_path()
+  except sim.ModelNotFoundError as e:
+    print(f"jaxpick: {e}\nThe simulated demonstrations and the validation need the Panda model: "
+          "they are skipped.")
+    demos_path, validate = None, None
+  else:
+    validate = "auto"
+    if not demos_path.exists():
+      print(f"writing the simulated demonstration set to {demos_path} ...", flush=True)
+      sim.save_demos(demos_path, sim.make_demos(key=jax.random.key(0)))
+  from jaxpick._paths import data_path
+  if demos_path is None and data_path("franka_rtp_promp", required=False) is None:
+    print("jaxpick: neither the lab ProMP files nor the Panda model were found: "
+          "the ProMP step has nothing to evaluate and is skipped.")
+    return {}
+  rep = promp_report(demos=demos_path, out_dir=out / "promp", validate_fn=validate)
+  print(format_promp_report(rep))
+  return rep
+
+
+def run_harvest(out: pathlib.Path, gat_dir: pathlib.Path | None) -> dict:
+  from jaxpick import sim
+  from jaxpick.pipeline.report import format_harvest_report, harvest_report
+  try:
+    sim.model_path()
+  except sim.ModelNotFoundError as e:
+    print(f"jaxpick: {e}\nThe harvest simulation needs the Panda model: it is skipped.")
+    return {}
+  demos = out / "demos" / "demos.npz"
+  if gat_dir is None:
+    print("no trained GAT in this run (step 2 skipped): harvesting with min-max only")
+  rep = harvest_report(out / "harvest", demos=demos if demos.exists() else None,
+                       schedulers=("min_max",), gat_checkpoint=gat_dir)
+  print(format_harvest_report(rep))
+  return rep
+
+
+def parser():
+  ap = make_parser("jaxpick-demo", __doc__)
+  ap.add_argument("--out", default="runs", help="output folder")
+  ap.add_argument("--skip", default="", help=f"comma-separated steps to skip, of {STEPS} "
+                  "(default: none)")
+  ap.add_argument("--gat-models", type=positive_int, default=5, help="GAT ensemble size")
+  return ap
+
+
+def run(argv=None) -> dict:
+  ap = parser()
+  args = ap.parse_args(argv)
+  skip = {s for s in args.skip.split(",") if s}
+  if skip - set(STEPS):
+    ap.error(f"--skip: unknown step(s) {sorted(skip - set(STEPS))}; choose from {STEPS}")
+  out = pathlib.Path(args.out)
+  out.mkdir(parents=True, exist_ok=True)
+
+  from jaxpick._paths import data_root
+  root = data_root(required=False)
+  real = root is not None and (root / "strawberry_scheduling" / "instances_val.json").exists()
+  print(f"jaxpick main job; data: {root if real else 'NOT FOUND: falling back to synthetic scenes'}")
+  summary, t_start = {}, time.perf_counter()
+  gat_dir = None
+
+  if "heuristics" not in skip:
+    _banner("1/4  Heuristic schedulers on the validation split")
+    t0 = time.perf_counter()
+    rep = run_heuristics(out)
+    summary["heuristics"] = {
+        "split": rep.get("split"), "seconds": round(time.perf_counter() - t0, 1),
+        **{m: {k: round(v[k], 3) for k in ("first_pick_accuracy", "diagonal_fraction",
+                                           "kendall_tau")}
+           for m, v in rep["methods"].items()}}
+  if "gat" not in skip:
+    _banner("2/4  GAT scheduler: train on the training split, report on validation")
+    t0 = time.perf_counter()
+    rep = run_gat(out, args.gat_models, real)
+    gat_dir = pathlib.Path(rep["workdir"])
+    summary["gat"] = {"seconds": round(time.perf_counter() - t0, 1),
+                      **{k: round(v, 3) for k, v in rep["gat"].items()
+                         if isinstance(v, (int, float))}}
+  if "promp" not in skip:
+    _banner("3/4  ProMPs: real lab distributions, simulated demonstrations, validation")
+    t0 = time.perf_counter()
+    rep = run_promp(out)
+    summary["promp"] = {"seconds": round(time.perf_counter() - t0, 1),
+                        "report": str(out / "promp" / "report.json")}
+    if "lab_joint_space" in rep:
+      lab = rep["lab_joint_space"]
+      summary["promp"]["lab_files_sound_corrupt"] = [lab["num_sound"], lab["num_corrupt"]]
+    for part in ("lab_resampled", "sim_demos"):
+      if "validation" in rep.get(part, {}):
+        summary["promp"][f"{part}_validated_success_mean_trajectory"] = round(
+            rep[part]["validation"]["success_rate_mean_trajectory"], 3)
+        gc = rep[part]["validation"].get("goal_conditioned")
+        if gc is not None:
+          summary["promp"][f"{part}_validated_success_goal_conditioned_samples"] = round(
+              gc["success_rate_samples"], 3)
+  if "harvest" not in skip:
+    _banner("4/4  Harvest: simulated plants, schedule -> ProMP -> validated reach, per pick")
+    t0 = time.perf_counter()
+    rep = run_harvest(out, gat_dir)
+    if rep:
+      summary["harvest"] = {"seconds": round(time.perf_counter() - t0, 1),
+                            "report": str(out / "harvest" / "report.json"),
+                            **{run: f"{r['picked']}/{r['ripe']} picked"
+                               for run, r in rep["table"].items()}}
+
+  summary["seconds"] = round(time.perf_counter() - t_start, 1)
+  (out / "main_job.json").write_text(json.dumps(summary, indent=2))
+  _banner("Summary")
+  print(json.dumps(summary, indent=2))
+  print(f"\nall outputs under {out}/ (summary: {out / 'main_job.json'})")
+  return summary
+
+
+main = command(run, "jaxpick-demo")
+
+
+if __name__ == "__main__":
+  import sys
+  sys.exit(main())

@@ -1,0 +1,49 @@
+"""Evaluates a trained GAT checkpoint on a COCO (or VIA) data set; writes metrics.json + plots.
+
+Example (``jaxpick-eval`` or ``python scripts/eval_gat.py``):
+  jaxpick-eval --checkpoint runs/gat --data ../shared/data/strawberry_scheduling/instances_val.json \\
+      --unripe ../shared/data/strawberry_scheduling/unripe.json --out runs/gat_eval
+"""
+
+import json
+
+from jaxpick.cli._common import command, make_parser
+
+
+def parser():
+  ap = make_parser("jaxpick-eval", __doc__)
+  ap.add_argument("--checkpoint", required=True,
+                  help="training work dir (or its checkpoints/); an ensemble work dir "
+                       "(model_0, model_1, ...) is evaluated as the ensemble")
+  ap.add_argument("--data", required=True, help="COCO instances JSON (or VIA 2.x JSON)")
+  ap.add_argument("--unripe", help="unripe detections (the real data's unripe.json)")
+  ap.add_argument("--out", required=True, help="output folder")
+  ap.add_argument("--format", choices=("coco", "via"), default="coco",
+                  help="annotation format of --data")
+  ap.add_argument("--no-plots", action="store_true", help="write metrics.json only")
+  return ap
+
+
+def run(argv=None) -> dict:
+  args = parser().parse_args(argv)
+  if args.format == "via" and args.unripe:
+    raise ValueError("--unripe applies to COCO data only (VIA files mark unripe regions "
+                     "themselves)")
+  from jaxpick.data import load_coco, load_via
+  from jaxpick.train import evaluate_checkpoint
+  scenes = load_coco(args.data, args.unripe) if args.format == "coco" else load_via(args.data)
+  out = evaluate_checkpoint(args.checkpoint, scenes, args.out, plots=not args.no_plots)
+  keys = ("first_pick_accuracy", "precision", "recall", "diagonal", "kendall_tau")
+  print(json.dumps({k: round(out[k], 4) for k in keys}))
+  for name in ("min_max", "easiness", "random_shuffled"):
+    print(name, json.dumps({k: round(out["baselines"][name][k], 4) for k in keys}))
+  print(f"wrote {args.out}/metrics.json")
+  return out
+
+
+main = command(run, "jaxpick-eval")
+
+
+if __name__ == "__main__":
+  import sys
+  sys.exit(main())

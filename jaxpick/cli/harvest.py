@@ -1,0 +1,70 @@
+"""Harvests the simulated plants: schedule -> target -> ProMP -> validated reach, per pick.
+
+Usage (``jaxpick-harvest`` or ``python scripts/harvest.py``):
+  jaxpick-harvest [--out runs/harvest] [--clusters 0 1 2 3 4]
+      [--schedulers min_max easiness] [--gat runs/gat] [--modes pick_one pick_all]
+      [--demos runs/demos/demos.npz] [--samples 16] [--pixel-noise 2] [--depth-noise 0.005]
+      [--view look_at|home] [--backend auto|mjx|mujoco] [--dense]
+
+Writes ``<out>/report.json`` and one picture per scheduler and mode (the first cluster); prints
+a table. The work is done by :func:`jaxpick.pipeline.report.harvest_report`.
+"""
+
+import pathlib
+
+from jaxpick.cli._common import (command, make_parser, nonnegative_float, nonnegative_int,
+                                 positive_int)
+
+
+def parser():
+  from jaxpick.pipeline.report import HEURISTICS
+  ap = make_parser("jaxpick-harvest", __doc__)
+  ap.add_argument("--out", default="runs/harvest", help="output folder")
+  ap.add_argument("--clusters", type=nonnegative_int, nargs="+", default=[0, 1, 2, 3, 4],
+                  help="simulated plants (make_cluster indices) to harvest")
+  ap.add_argument("--schedulers", nargs="+", default=list(HEURISTICS),
+                  help=f"heuristics, of {HEURISTICS}")
+  ap.add_argument("--gat", default=None, help="a trained GAT work dir (adds the 'gat' scheduler)")
+  ap.add_argument("--modes", nargs="+", default=["pick_one", "pick_all"],
+                  choices=["pick_one", "pick_all"], help="harvest modes")
+  ap.add_argument("--demos", default=None, help="demonstration .npz (default: "
+                  "runs/demos/demos.npz if it exists, else generated)")
+  ap.add_argument("--samples", type=positive_int, default=16, help="trajectories validated per reach")
+  ap.add_argument("--pixel-noise", type=nonnegative_float, default=2.0, help="detector noise, px")
+  ap.add_argument("--depth-noise", type=nonnegative_float, default=0.005, help="depth noise, m")
+  ap.add_argument("--view", default="look_at", choices=["look_at", "home"],
+                  help="camera pose of the observation")
+  ap.add_argument("--backend", default="auto", choices=["auto", "mjx", "mujoco"],
+                  help="simulation backend of the validation (auto: MJX on an accelerator)")
+  ap.add_argument("--seed", type=nonnegative_int, default=0, help="root seed")
+  ap.add_argument("--dense", action="store_true",
+                  help="denser, deeper plants whose berries hide each other (report.DENSE)")
+  return ap
+
+
+def run(argv=None) -> dict:
+  from jaxpick.pipeline.report import DENSE, HEURISTICS, format_harvest_report, harvest_report
+  ap = parser()
+  a = ap.parse_args(argv)
+  bad = set(a.schedulers) - set(HEURISTICS)
+  if bad:
+    ap.error(f"--schedulers: unknown {sorted(bad)}; choose from {HEURISTICS} (and --gat DIR)")
+  if a.gat is not None and not pathlib.Path(a.gat).is_dir():
+    ap.error(f"--gat: {a.gat} is not a folder (a jaxpick-train work dir)")
+  if a.demos is not None and not pathlib.Path(a.demos).is_file():
+    ap.error(f"--demos: {a.demos} is not a file (a jaxpick-demos .npz)")
+  rep = harvest_report(a.out, demos=a.demos, clusters=a.clusters, schedulers=a.schedulers,
+                       gat_checkpoint=a.gat, modes=a.modes, seed=a.seed, num_samples=a.samples,
+                       pixel_noise=a.pixel_noise, depth_noise=a.depth_noise,
+                       backend=a.backend, view=a.view, plant_kwargs=DENSE if a.dense else None)
+  print(format_harvest_report(rep))
+  print(f"report: {a.out}/report.json")
+  return rep
+
+
+main = command(run, "jaxpick-harvest")
+
+
+if __name__ == "__main__":
+  import sys
+  sys.exit(main())
