@@ -103,7 +103,7 @@ class Scene:
                          f"got {boxes[big][0].tolist()}")
     object.__setattr__(self, "boxes", boxes)
     ripe = _array(self.ripe, None, where, "ripe")
-    if ripe.dtype != bool and not (np.issubdtype(ripe.dtype, np.integer)
+    if ripe.size and ripe.dtype != bool and not (np.issubdtype(ripe.dtype, np.integer)
                                    and np.isin(ripe, (0, 1)).all()):
       raise DatasetError(f"{where}: ripe must be booleans, got dtype {ripe.dtype}")
     object.__setattr__(self, "ripe", _shaped(ripe.astype(bool), n, where, "ripe"))

@@ -48,7 +48,9 @@ class CorruptProMPError(DatasetError):
   def __init__(self, path, problems):
     self.path = str(path)
     self.problems = list(problems)
-    super().__init__(f"{path}: corrupt ProMP file: " + "; ".join(self.problems))
+    shown = "; ".join(self.problems[:3])
+    more = f" (and {len(self.problems) - 3} more)" if len(self.problems) > 3 else ""
+    super().__init__(f"{path}: corrupt ProMP file: {shown}{more}")
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -169,7 +171,8 @@ def check_entries(entries, *, space: str = "joint", num_dofs: int = 7,
         probs.append(f"{tag}: singular vector v1 has norm {norm:.6g}, expected 1")
     if mv.size == num_basis and np.all(np.isfinite(mv)):
       means.append(mv)
-  if len(means) == len(entries) == num_dofs and num_dofs > 1:
+  if (len(means) == len(entries) == num_dofs and num_dofs > 1
+      and max(np.abs(m).max(initial=0) for m in means) <= MAX_ABS_VALUE):
     mm = np.stack(means)
     if np.allclose(mm, mm[:1], rtol=1e-9, atol=1e-12):
       probs.append(f"all {num_dofs} DoFs carry identical weights")
@@ -179,8 +182,8 @@ def check_entries(entries, *, space: str = "joint", num_dofs: int = 7,
       lo = traj.min(0) < np.asarray(q_min) - margin
       hi = traj.max(0) > np.asarray(q_max) + margin
       for j in np.nonzero(lo | hi)[0]:
-        probs.append(f"DoF {j + 1}: mean trajectory spans [{traj[:, j].min():.3f}, "
-                     f"{traj[:, j].max():.3f}] rad, far outside the joint range "
+        probs.append(f"DoF {j + 1}: mean trajectory spans [{traj[:, j].min():.4g}, "
+                     f"{traj[:, j].max():.4g}] rad, far outside the joint range "
                      f"[{q_min[j]:.4f}, {q_max[j]:.4f}] (margin {margin} rad)")
   return probs
 

@@ -1,7 +1,8 @@
 """Training the GAT scheduler: optax steps, early stopping, Orbax checkpoints, reports."""
 
 from jaxpick.train._checkpoint import CheckpointError, RunCheckpoints, read_config
-from jaxpick.train._config import TrainConfig, config_from_dict, load_config
+from jaxpick.train._config import (CONFIG_DIR, FIELDS, ConfigError, FieldSpec, TrainConfig,
+                                   config_from_dict, load_config)
 from jaxpick.train._evaluate import baseline_metrics, ranks_from_scores, scheduler_metrics
 from jaxpick.train._loop import (ensemble_scores, epoch_order, evaluate, member_dirs,
                                  split_holdout, train_and_evaluate, train_ensemble)
@@ -14,7 +15,8 @@ from jaxpick.train._steps import (TrainState, create_optimizer, eval_step, init_
                                   train_step)
 
 __all__ = [
-    "CheckpointError", "RunCheckpoints", "TrainConfig", "TrainState", "baseline_metrics",
+    "CheckpointError", "ConfigError", "CONFIG_DIR", "FIELDS", "FieldSpec", "RunCheckpoints",
+    "TrainConfig", "TrainState", "baseline_metrics",
     "config_from_dict", "create_optimizer", "epoch_order", "eval_step", "evaluate",
     "evaluate_checkpoint", "format_report", "seed_sweep", "train_ensemble", "ensemble_scores", "member_dirs", "restore_params", "data_parallel_train_step", "make_mesh",
     "replicate", "shard", "stacked_batches",

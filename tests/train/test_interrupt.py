@@ -46,7 +46,7 @@ def test_interrupt_after_the_metrics_row_leaves_no_duplicate(tmp_path, monkeypat
   def stop_on_second(path, history):
     write(path, history)
     calls.append(1)
-    if len(calls) == 2:
+    if len(calls) == 3:   # the rewrite at the start, epoch 1, epoch 2
       raise _Interrupt
 
   monkeypatch.setattr(_loop, "_write_metrics", stop_on_second)
