@@ -13,6 +13,14 @@ class DataNotFoundError(FileNotFoundError):
   """The bundled real data folder could not be found."""
 
 
+class DataEnvError(ValueError):
+  """``$JAXPICK_DATA`` is set to something that is not a folder.
+
+  Not a :class:`DataNotFoundError`: code that falls back to synthetic data when the data is
+  absent must not fall back when the user pointed at the data and mistyped it.
+  """
+
+
 def _from_env() -> pathlib.Path | None:
   """``$JAXPICK_DATA`` when set; a value that is not a folder is an error naming it."""
   value = os.environ.get(ENV_VAR)
@@ -20,7 +28,7 @@ def _from_env() -> pathlib.Path | None:
     return None
   p = pathlib.Path(value).expanduser()
   if not p.is_dir():
-    raise DataNotFoundError(f"${ENV_VAR}={value}: no such folder (set it to the folder that "
+    raise DataEnvError(f"${ENV_VAR}={value}: no such folder (set it to the folder that "
                             "holds strawberry_scheduling/, franka_rtp_promp/ and "
                             "mujoco_menagerie/, or unset it)")
   return p
@@ -47,8 +55,8 @@ def data_root(required: bool = True) -> pathlib.Path | None:
     required: raise if no folder is found (else return ``None``).
 
   Raises:
-    DataNotFoundError: naming every place searched, when ``required``; naming
-      ``$JAXPICK_DATA`` when it is set to something that is not a folder.
+    DataNotFoundError: naming every place searched, when ``required``.
+    DataEnvError: ``$JAXPICK_DATA`` is set to something that is not a folder (naming it).
   """
   cands = _candidates()
   for c in cands:

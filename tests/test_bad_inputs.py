@@ -755,12 +755,22 @@ def test_cli_debug_shows_the_traceback(tmp_path, monkeypatch, capsys):
 
 
 def test_mistyped_jaxpick_data_is_an_error_naming_it(monkeypatch, tmp_path):
-  from jaxpick._paths import DataNotFoundError, data_root
+  from jaxpick._paths import DataEnvError, data_root
   monkeypatch.setenv("JAXPICK_DATA", str(tmp_path / "dta"))
   for required in (True, False):
-    with pytest.raises(DataNotFoundError) as e:
+    with pytest.raises(DataEnvError) as e:
       data_root(required=required)
     _one_line(e, "$JAXPICK_DATA=", "dta", "no such folder")
+  # and a command that falls back to synthetic scenes when the data is absent does not
+  # fall back: it stops with that one line
+  import io
+  from contextlib import redirect_stderr
+
+  from jaxpick.cli.heuristics import main
+  err = io.StringIO()
+  with redirect_stderr(err):
+    assert main(["--out", str(tmp_path / "o"), "--shuffles", "1"]) == 1
+  assert err.getvalue().strip().startswith("jaxpick-heuristics: error: $JAXPICK_DATA=")
 
 
 def test_every_option_has_help_and_shows_its_default():
