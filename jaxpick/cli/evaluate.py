@@ -29,6 +29,11 @@ def run(argv=None) -> dict:
   if args.format == "via" and args.unripe:
     raise ValueError("--unripe applies to COCO data only (VIA files mark unripe regions "
                      "themselves)")
+  import pathlib
+
+  from jaxpick.train import CheckpointError
+  if not pathlib.Path(args.checkpoint).exists():   # before the data is read
+    raise CheckpointError(f"{args.checkpoint}: no such checkpoint file or folder")
   from jaxpick.data import load_coco, load_via
   from jaxpick.train import evaluate_checkpoint
   scenes = load_coco(args.data, args.unripe) if args.format == "coco" else load_via(args.data)

@@ -46,6 +46,10 @@ def run(argv=None) -> dict:
   from jaxpick.pipeline.report import DENSE, HEURISTICS, format_harvest_report, harvest_report
   ap = parser()
   a = ap.parse_args(argv)
+  from jaxpick.sim._scene import N_CLUSTERS
+  off = [c for c in a.clusters if not 0 <= c < N_CLUSTERS]
+  if off:
+    ap.error(f"--clusters: {off} out of range; the simulated plants are 0..{N_CLUSTERS - 1}")
   bad = set(a.schedulers) - set(HEURISTICS)
   if bad:
     ap.error(f"--schedulers: unknown {sorted(bad)}; choose from {HEURISTICS} (and --gat DIR)")
