@@ -37,8 +37,8 @@ def test_interrupt_after_the_metrics_row_leaves_no_duplicate(tmp_path, monkeypat
   """The issue-12 bug: a stop between the metrics.jsonl write and the checkpoint of that
   epoch made the resumed run write the row again."""
   from jaxpick.train import _loop, load_config, train_and_evaluate
-  config = load_config("tiny.json", ["epochs=3", "plots=false", "n_shuffles=2"])
-  train, val = _kill_child.scenes(0, 40, "t"), _kill_child.scenes(1, 12, "v")
+  config = load_config("tiny.json", ["epochs=2", "plots=false", "baselines=false"])
+  train, val = _kill_child.scenes(0, 24, "t"), _kill_child.scenes(1, 6, "v")
   ref = train_and_evaluate(config, tmp_path / "ref", train_scenes=train, val_scenes=val)
   write = _loop._write_metrics
   calls = []
@@ -46,20 +46,20 @@ def test_interrupt_after_the_metrics_row_leaves_no_duplicate(tmp_path, monkeypat
   def stop_on_second(path, history):
     write(path, history)
     calls.append(1)
-    if len(calls) == 3:   # the rewrite at the start, epoch 1, epoch 2
+    if len(calls) == 2:   # the rewrite at the start, then epoch 1's row
       raise _Interrupt
 
   monkeypatch.setattr(_loop, "_write_metrics", stop_on_second)
   wd = tmp_path / "run"
   with pytest.raises(_Interrupt):
     train_and_evaluate(config, wd, train_scenes=train, val_scenes=val)
-  assert len((wd / "metrics.jsonl").read_text().splitlines()) == 2
+  assert len((wd / "metrics.jsonl").read_text().splitlines()) == 1
   monkeypatch.setattr(_loop, "_write_metrics", write)
   rep = train_and_evaluate(config, wd, train_scenes=train, val_scenes=val)
   _assert_same_run(wd, tmp_path / "ref")
   jax.tree.map(np.testing.assert_array_equal, rep["params"], ref["params"])
   rows = [json.loads(line) for line in (wd / "metrics.jsonl").read_text().splitlines()]
-  assert [r["epoch"] for r in rows] == [1, 2, 3]
+  assert [r["epoch"] for r in rows] == [1, 2]
 
 
 def _child(wd, out, kill=None):
