@@ -415,11 +415,10 @@ def write_dataset(out_dir, n_scenes: int, *, seed: int = 0, val_fraction: float 
   if images:
     img_dir.mkdir(parents=True, exist_ok=True)
   scenes, dets = [], []
-  it = range(n_scenes)
-  if progress:
-    from tqdm import tqdm
-    it = tqdm(it, desc="scenes", unit="scene")
-  for i in it:
+  from jaxpick._progress import progress as _progress
+  bar = _progress(total=n_scenes, desc="scenes", unit="scene", enabled=progress,
+                  min_interval=5.0)
+  for i in range(n_scenes):
     scene, lay = generate_layout(seed, i, config)
     if images:
       path = img_dir / scene.file_name
@@ -429,6 +428,8 @@ def write_dataset(out_dir, n_scenes: int, *, seed: int = 0, val_fraction: float 
     dets.append({"file_name": scene.file_name,
                  "bboxes": [[float(x), float(y), float(x + w), float(y + h)]
                             for x, y, w, h in lay.detections]})
+    bar.update(1)
+  bar.close()
   n_val = int(round(val_fraction * n_scenes))
   n_train = n_scenes - n_val
   save_coco(scenes[:n_train], out / "instances_train.json")
