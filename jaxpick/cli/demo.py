@@ -86,7 +86,8 @@ def run_promp(out: pathlib.Path) -> dict:
     print("jaxpick: neither the lab ProMP files nor the Panda model were found: "
           "the ProMP step has nothing to evaluate and is skipped.")
     return {}
-  rep = promp_report(demos=demos_path, out_dir=out / "promp", validate_fn=validate)
+  rep = promp_report(demos=demos_path, out_dir=out / "promp", validate_fn=validate,
+                     progress=True)
   print(format_promp_report(rep))
   return rep
 
