@@ -802,3 +802,26 @@ def test_console_commands_match_the_package():
                           )["project"]["scripts"]
   assert {k: v.split(":")[0].rsplit(".", 1)[1] for k, v in scripts.items()
           if k in COMMANDS} == COMMANDS
+
+
+def test_forward_kinematics_refuses_booleans():
+  from jaxpick.sim._kinematics import _concrete_joint_angles
+  with pytest.raises(ValueError) as e:
+    _concrete_joint_angles(np.ones((1, 7), bool))
+  _one_line(e, "must be numbers")
+
+
+@pytest.mark.parametrize("content,needle", [
+    (None, "no such demonstration file"), (b"garbage", "not a readable .npz"),
+    ({"q": np.zeros((2, 5, 7), np.float32)}, "missing keys"),
+], ids=["missing", "garbage", "missing keys"])
+def test_demonstration_file(tmp_path, content, needle):
+  from jaxpick.sim import load_demos
+  p = tmp_path / "demos.npz"
+  if isinstance(content, bytes):
+    p.write_bytes(content)
+  elif content is not None:
+    np.savez(p, **content)
+  with pytest.raises(DatasetError) as e:
+    load_demos(p)
+  _one_line(e, str(p), needle)

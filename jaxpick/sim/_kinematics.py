@@ -135,7 +135,7 @@ def _concrete_joint_angles(q, where: str = "jaxpick.sim"):
     a = np.asarray(q)
   except (TypeError, ValueError) as e:
     raise ValueError(f"{where}: joint angles must be an array of numbers ({e})") from None
-  if a.dtype.kind not in "biuf":
+  if a.dtype.kind not in "iuf":
     raise ValueError(f"{where}: joint angles must be numbers, got dtype {a.dtype}")
   if a.shape[-1:] != (7,):
     raise ValueError(f"{where}: joint angles must have a last axis of 7, got shape {a.shape}")

@@ -183,7 +183,7 @@ def _check_inputs(trajectories, targets):
     except (TypeError, ValueError) as e:
       raise ValueError(f"jaxpick.sim.validate: {name} must be an array of numbers "
                        f"({e})") from None
-    if a.dtype.kind not in "biuf":
+    if a.dtype.kind not in "iuf":
       raise ValueError(f"jaxpick.sim.validate: {name} must be numbers, got dtype {a.dtype}")
     arrays.append(a)
   traj, tg = arrays
