@@ -10,7 +10,7 @@ TORCH_STAMP := $(VENV)/.torch
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
-	$(BIN)/python -m pip install -q -e ".[test]"
+	$(BIN)/python -m pip install -q -e ".[test,baselines]"
 	touch $(STAMP)
 
 install: $(STAMP)
@@ -18,7 +18,7 @@ install: $(STAMP)
 # Optional: torch + torch_geometric make the PyG parity test against the source's released
 # checkpoints run (it skips, saying so, without them). A failed install is not an error.
 $(TORCH_STAMP): $(STAMP)
-	$(BIN)/python -m pip install -q "torch==2.13.0" "torch-geometric>=2.5" \
+	$(BIN)/python -m pip install -q "torch==2.13.0" "torch-geometric>=2.5" "opencv-python-headless>=4.8" \
 	  || echo "jaxpick: torch / torch_geometric not installed: the PyG parity test will skip"
 	touch $(TORCH_STAMP)
 
