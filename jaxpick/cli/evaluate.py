@@ -35,14 +35,34 @@ def run(argv=None) -> dict:
   if not pathlib.Path(args.checkpoint).exists():   # before the data is read
     raise CheckpointError(f"{args.checkpoint}: no such checkpoint file or folder")
   from jaxpick.data import load_coco, load_via
-  from jaxpick.train import evaluate_checkpoint
+  from jaxpick.train import evaluate_checkpoint, read_config
   scenes = load_coco(args.data, args.unripe) if args.format == "coco" else load_via(args.data)
+  if read_config(args.checkpoint).get("sequential"):
+    return _sequential(args, scenes)
   out = evaluate_checkpoint(args.checkpoint, scenes, args.out, plots=not args.no_plots)
   keys = ("first_pick_accuracy", "precision", "recall", "diagonal", "kendall_tau")
   print(json.dumps({k: round(out[k], 4) for k in keys}))
   for name in ("min_max", "easiness", "random_shuffled"):
     print(name, json.dumps({k: round(out["baselines"][name][k], 4) for k in keys}))
   print(f"wrote {args.out}/metrics.json")
+  return out
+
+
+def _sequential(args, scenes) -> dict:
+  """A sequential run: all scenes and the clean ones (no near-duplicate among the scenes the
+  run was trained on), beside the baselines."""
+  import pathlib
+
+  from jaxpick.train import (evaluate_sequential, format_split, restore_sequential,
+                             training_scenes)
+  config, params = restore_sequential(args.checkpoint)
+  out = evaluate_sequential(config, params, scenes, training_scenes(config))
+  out.pop("ranks")
+  d = pathlib.Path(args.out)
+  d.mkdir(parents=True, exist_ok=True)
+  (d / "metrics.json").write_text(json.dumps(out, indent=1))
+  print(format_split(out))
+  print(f"wrote {d / 'metrics.json'}")
   return out
 
 

@@ -15,7 +15,7 @@ from jaxpick.train._ranker import RankerConfig, fit_ranker, lightgbm_available, 
 from jaxpick.train._sequential import decode, train_members
 from jaxpick.train._seqrun import (ABLATIONS, ablation_table, cross_validate, evaluate_sequential, format_cv, format_split,
                                    predict_sequential, restore_sequential, sequential_scheduler,
-                                   train_sequential,
+                                   train_sequential, training_scenes,
                                    train_sequential_run)
 from jaxpick.train._steps import (TrainState, create_optimizer, eval_step, init_state, predict,
                                   train_step)
@@ -23,7 +23,7 @@ from jaxpick.train._steps import (TrainState, create_optimizer, eval_step, init_
 __all__ = [
     "RankerConfig", "fit_ranker", "lightgbm_available", "ranker_ranks", "decode",
     "train_members", "ABLATIONS", "ablation_table", "cross_validate", "evaluate_sequential", "format_cv", "format_split", "predict_sequential",
-    "restore_sequential", "sequential_scheduler", "train_sequential", "train_sequential_run",
+    "restore_sequential", "sequential_scheduler", "train_sequential", "train_sequential_run", "training_scenes",
     "CheckpointError", "ConfigError", "CONFIG_DIR", "FIELDS", "FieldSpec", "RunCheckpoints",
     "TrainConfig", "TrainState", "baseline_metrics",
     "config_from_dict", "create_optimizer", "epoch_order", "eval_step", "evaluate",

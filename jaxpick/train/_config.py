@@ -121,9 +121,7 @@ class TrainConfig:
     for f in dataclasses.fields(self):
       object.__setattr__(self, f.name, FIELDS[f.name].check(f.name, getattr(self, f.name),
                                                             "TrainConfig"))
-    if not self.sequential and self.num_layers < 2:
-      raise ConfigError(f"TrainConfig: num_layers={self.num_layers}: must be >= 2 for the "
-                        "static GAT (sequential=false); 0 and 1 are for the sequential one")
+    _check_layers(self.sequential, self.num_layers, "TrainConfig")
 
   def graph_config(self) -> GraphConfig:
     return GraphConfig(features=self.features, topology=self.topology, k=self.k,
@@ -353,7 +351,16 @@ def config_from_dict(d: dict[str, Any], *, source: str = "config",
     if k not in FIELDS:
       raise _unknown_key(k, where)
     checked[k] = FIELDS[k].check(k, v, where)
+  _check_layers(checked.get("sequential", False), checked.get("num_layers", 2),
+                sources.get("num_layers", source))
   return TrainConfig(**checked)
+
+
+def _check_layers(sequential: bool, num_layers: int, source: str) -> None:
+  """The static GAT needs two or more layers; the sequential one also runs with 0 or 1."""
+  if not sequential and num_layers < 2:
+    raise ConfigError(f"{source}: num_layers={num_layers}: must be an integer in [2, 32] for "
+                      "the static GAT (0 and 1 only with sequential=true)")
 
 
 def load_config(path: str | os.PathLike | None = DEFAULT_CONFIG,

@@ -198,6 +198,16 @@ def _target(config: TrainConfig) -> dict[str, Any]:
   return {"params": jax.vmap(lambda k: model.init(k, ex)["params"])(keys)}
 
 
+def training_scenes(config: TrainConfig) -> list[Scene]:
+  """The scenes a run of ``config`` was trained on (its train file, plus its val file when
+  ``train_on_val``): the reference for the clean figures of an evaluation."""
+  from jaxpick.train._loop import load_scenes
+  scenes = load_scenes(config.train_instances, config.train_unripe, "train")
+  if config.train_on_val:
+    scenes = scenes + load_scenes(config.val_instances, config.val_unripe, "val")
+  return scenes
+
+
 def train_sequential_run(config: TrainConfig, workdir: str | os.PathLike, *,
                          train_scenes: Sequence[Scene] | None = None,
                          val_scenes: Sequence[Scene] | None = None,
@@ -226,7 +236,7 @@ def train_sequential_run(config: TrainConfig, workdir: str | os.PathLike, *,
     if ck.best.latest_step() is not None:
       # The run is complete already (same config): evaluate its checkpoint again.
       state, meta = ck.restore("best", _target(config))
-      params, curve, seconds = state["params"], meta.get("loss_curve", []), meta["train_seconds"]
+      params, curve, seconds = state["params"], meta["history"], meta["train_seconds"]
       if progress is not None:
         progress(f"{workdir}: the run was complete; evaluating its checkpoint")
     else:
@@ -235,8 +245,8 @@ def train_sequential_run(config: TrainConfig, workdir: str | os.PathLike, *,
       seconds = time.perf_counter() - t0
       curve = np.nanmean(losses, 1).tolist()
       ck.save("best", config.epochs, {"params": params},
-              {"epochs": config.epochs, "members": config.members, "train_seconds": seconds,
-               "loss_curve": curve})
+              {"epoch": config.epochs, "members": config.members, "train_seconds": seconds,
+               "history": curve})   # "history": the mean training loss of every epoch
   finally:
     ck.close()
   report: dict[str, Any] = {"config": config.to_dict(), "train_scenes": len(fit),

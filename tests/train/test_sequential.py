@@ -179,3 +179,50 @@ def test_step_config_rejects_unknown_features():
     StepConfig(features=("box", "colour"))
   with pytest.raises(ValueError, match="unknown edge features"):
     StepConfig(edge_features=("angle",))
+
+
+@pytest.fixture(scope="module")
+def real_small():
+  from jaxpick.data import load_real
+  try:
+    return load_real("train")[:30], load_real("val")[:16]
+  except Exception as e:  # the real data is absent
+    pytest.skip(f"the real scheduling data is needed here: {e}")
+
+
+def test_run_checkpoint_restore_and_eval_end_to_end(tmp_path, real_small):
+  from jaxpick.cli import evaluate
+  from jaxpick.train import predict_sequential, restore_sequential, train_sequential_run
+  train, val = real_small
+  c = load_config("tiny_sequential.json", ["train_on_val=false"])
+  rep = train_sequential_run(c, tmp_path / "run", train_scenes=train, val_scenes=val)
+  assert rep["train_scenes"] == 30 and len(rep["loss_curve"]) == c.epochs
+  assert set(rep["val"]) >= {"all", "clean", "n_clean"}
+  assert rep["val"]["all"]["gat"]["n_scenes"] == 16
+  assert rep["val"]["clean"]["gat"]["n_scenes"] == rep["val"]["n_clean"] <= 16
+  config, params = restore_sequential(tmp_path / "run")
+  assert config == c
+  again = predict_sequential(config, params, val)
+  first = [np.asarray(r) for r in
+           predict_sequential(c, params, val)]
+  assert all(np.array_equal(a, b) for a, b in zip(again, first))
+  # A second run of the same config re-evaluates the saved checkpoint: same figures.
+  rep2 = train_sequential_run(c, tmp_path / "run", train_scenes=train, val_scenes=val)
+  assert rep2["val"]["all"]["gat"] == rep["val"]["all"]["gat"]
+  assert (tmp_path / "run" / "metrics.json").exists()
+
+
+def test_cross_validation_keeps_groups_in_folds(real_small):
+  from jaxpick.train import cross_validate, format_cv
+  train, val = real_small
+  scenes = train + val
+  c = load_config("tiny_sequential.json", ["members=1"])
+  rep = cross_validate(c, scenes, k=3, seed=0)
+  folds, groups = np.asarray(rep["folds"]), np.asarray(rep["groups"])
+  for g in np.unique(groups):
+    assert len(np.unique(folds[groups == g])) == 1
+  from jaxpick.schedule import BASELINES
+  assert {"gat", *BASELINES} <= set(rep["methods"])
+  assert all(m["n_scenes"] == len(scenes) for m in rep["methods"].values())
+  text = format_cv(rep)
+  assert "class_rightmost" in text and "3-fold" in text
