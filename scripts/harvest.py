@@ -6,6 +6,13 @@ Usage:
       [--schedulers min_max easiness] [--gat runs/gat] [--modes pick_one pick_all]
       [--demos runs/demos/demos.npz] [--samples 16] [--pixel-noise 2] [--depth-noise 0.005]
       [--view look_at|home] [--backend auto|mjx|mujoco] [--dense]
+  python scripts/harvest.py --benchmark [--out runs/benchmark] [--plants 100]
+      [--shard I N] [--report-only] [--gat runs/gat] [--schedulers ...] [--bruise-force 1.5]
+
+``--benchmark``: the physical harvest benchmark (``jaxpick.pipeline.bench_report``): every
+scheduler (random, min-max, easiness and the GAT when a checkpoint is given or ``runs/gat``
+exists) in both modes plus the oracle, on the benchmark plants (``jaxpick.sim.make_plant``,
+seeds 0..plants-1); writes ``<out>/plants_*.jsonl``, ``report.json``, ``table.md``, plots.
 
 Writes ``<out>/report.json`` and one picture per scheduler and mode (the first cluster); prints
 a table. The work is done by :func:`jaxpick.pipeline.report.harvest_report`.
@@ -37,7 +44,18 @@ def main(argv=None):
   ap.add_argument("--seed", type=int, default=0)
   ap.add_argument("--dense", action="store_true",
                   help="denser, deeper plants whose berries hide each other (report.DENSE)")
+  ap.add_argument("--benchmark", action="store_true", help="the physical harvest benchmark")
+  ap.add_argument("--plants", type=int, default=None,
+                  help="benchmark plants (seeds 0..N-1; default 100)")
+  ap.add_argument("--shard", type=int, nargs=2, default=[0, 1], metavar=("I", "N"),
+                  help="benchmark: run plants I, I+N, ... (several processes at once)")
+  ap.add_argument("--report-only", action="store_true",
+                  help="benchmark: only summarise the plants already in --out")
+  ap.add_argument("--bruise-force", type=float, default=None, help="benchmark: N")
+  ap.add_argument("--no-oracle", action="store_true", help="benchmark: leave the oracle out")
   a = ap.parse_args(argv)
+  if a.benchmark:
+    return _benchmark(a, ap)
   bad = set(a.schedulers) - set(HEURISTICS)
   if bad:
     ap.error(f"--schedulers: unknown {sorted(bad)}; choose from {HEURISTICS} (and --gat DIR)")
@@ -49,6 +67,38 @@ def main(argv=None):
                        backend=a.backend, view=a.view, plant_kwargs=DENSE if a.dense else None)
   print(format_harvest_report(rep))
   print(f"report: {a.out}/report.json")
+  return rep
+
+
+def _benchmark(a, ap):
+  import dataclasses
+
+  from jaxpick import sim
+  from jaxpick.pipeline._benchmark import BenchmarkConfig
+  from jaxpick.pipeline.report import HEURISTICS
+  from jaxpick.pipeline.bench_report import (DEFAULT_PLANTS, SCHEDULERS, benchmark_report,
+                                             run_benchmark)
+  out = a.out if a.out != "runs/harvest" else "runs/benchmark"
+  schedulers = SCHEDULERS if a.schedulers == list(HEURISTICS) else a.schedulers
+  bad = set(schedulers) - set(SCHEDULERS)
+  if bad:
+    ap.error(f"--schedulers: unknown {sorted(bad)}; choose from {SCHEDULERS}")
+  gat = a.gat
+  if gat is None and pathlib.Path("runs/gat").is_dir():
+    gat = "runs/gat"
+  if gat is not None and not pathlib.Path(gat).is_dir():
+    ap.error(f"--gat: {gat} is not a folder (a scripts/train_gat.py work dir)")
+  cfg = BenchmarkConfig(pixel_noise=a.pixel_noise, depth_noise=a.depth_noise)
+  if a.bruise_force is not None:
+    cfg = dataclasses.replace(cfg, pick=dataclasses.replace(sim.PickModel(),
+                                                            bruise_force=a.bruise_force))
+  if not a.report_only:
+    run_benchmark(out, plants=range(a.plants or DEFAULT_PLANTS), shard=tuple(a.shard),
+                  schedulers=schedulers, modes=a.modes, oracle=not a.no_oracle,
+                  gat_checkpoint=gat, demos=a.demos, cfg=cfg, seed=a.seed)
+  rep = benchmark_report(out)
+  print(rep["table"])
+  print(f"report: {out}/report.json")
   return rep
 
 

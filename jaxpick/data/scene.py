@@ -30,6 +30,9 @@ class Scene:
     image_path: where the pixels are, if known.
     image_id: the id in the source file, if any.
     ann_ids: (n,) int annotation ids in the source file (-1 for berries without one).
+    depth: (n,) float64 distance of each berry's centre from the camera along its axis, m,
+      where a depth camera measured it (the simulated observations of
+      :func:`jaxpick.pipeline.observe`); None for the annotated images.
   """
   file_name: str
   width: int
@@ -41,6 +44,7 @@ class Scene:
   image_path: str | None = None
   image_id: int | None = None
   ann_ids: np.ndarray | None = None
+  depth: np.ndarray | None = None
 
   def __post_init__(self):
     n = len(self.boxes)
@@ -51,6 +55,8 @@ class Scene:
     object.__setattr__(self, "order", np.asarray(self.order, np.int64).reshape(n))
     ids = np.full(n, -1, np.int64) if self.ann_ids is None else np.asarray(self.ann_ids, np.int64)
     object.__setattr__(self, "ann_ids", ids.reshape(n))
+    if self.depth is not None:
+      object.__setattr__(self, "depth", np.asarray(self.depth, np.float64).reshape(n))
 
   @property
   def n(self) -> int:
@@ -71,7 +77,8 @@ class Scene:
     perm = np.asarray(perm)
     return dataclasses.replace(
         self, boxes=self.boxes[perm], ripe=self.ripe[perm], occlusion=self.occlusion[perm],
-        order=self.order[perm], ann_ids=self.ann_ids[perm])
+        order=self.order[perm], ann_ids=self.ann_ids[perm],
+        depth=None if self.depth is None else self.depth[perm])
 
   def subset(self, keep) -> "Scene":
     """Returns the scene restricted to berries where ``keep`` (bool mask or indices)."""

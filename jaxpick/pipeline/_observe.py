@@ -157,6 +157,6 @@ def observe(plant: PlantScene, *, present=None, ripe=None, q_view=None,
                   np.where(occluded, OCCLUDED, np.where(occluding, OCCLUDING, NEITHER)))
   code = np.where(ripe[idx], code, UNKNOWN_OCCLUSION)
   scene = Scene(file_name=name, width=camera.width, height=camera.height, boxes=boxes,
-                ripe=ripe[idx], occlusion=code, order=np.zeros(len(idx), np.int64))
+                ripe=ripe[idx], occlusion=code, order=np.zeros(len(idx), np.int64), depth=depth)
   return Observation(scene=scene, berry_index=idx, depth=depth, leaf_cover=leaf,
                      q_view=q_view, cam_pose=cam, hidden=hidden)

@@ -153,6 +153,8 @@ class ReachPlan:
     sample_index: index of the chosen sample (0 .. S-1), -1 when none is valid.
     result: the per-trajectory :class:`jaxpick.sim.ValidationResult` as NumPy arrays, row 0
       the conditioned mean, rows 1.. the samples.
+    trajectories: (1 + S, T, 7) every trajectory validated (row 0 the conditioned mean), in
+      the order of ``result``.
   """
   berry: np.ndarray
   goal: np.ndarray
@@ -166,6 +168,7 @@ class ReachPlan:
   num_samples: int
   sample_index: int
   result: dict
+  trajectories: np.ndarray | None = None
 
 
 def pregrasp_goal(berry, standoff: float = DEFAULT_STANDOFF) -> tuple[np.ndarray, np.ndarray]:
@@ -236,4 +239,4 @@ def plan_reach(library: ProMPLibrary, berry, *, q_start, key: jax.Array,
                    ik_residual=float(resid[0]), library_index=g, trajectory=trajs[best],
                    success=bool(ok[best]) and valid.size > 0, num_valid=int(ok[1:].sum()),
                    num_samples=int(num_samples), sample_index=best - 1 if valid.size else -1,
-                   result=res)
+                   result=res, trajectories=trajs)

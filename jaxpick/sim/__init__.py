@@ -16,6 +16,12 @@ Public API (see ``docs/sim.md``):
   devices), :func:`kinematic_check`, :func:`select_best`, :func:`group_success_rate`,
   :class:`Thresholds`,
   :class:`ValidationResult`, :func:`rollout_mujoco`
+- physical plants (contacts on): :class:`PhysPlant`, :class:`PlantParams`, :class:`PickModel`,
+  :func:`make_plant` / :class:`PlantConfig` (generator matched to the real annotations,
+  :func:`scene_statistics`, ``REAL_*`` counts), :func:`make_plant_sim` / :class:`PlantSim`,
+  :class:`PlantState`, :func:`initial_state`, :func:`plant_scene`, :func:`rest_geometry`,
+  :func:`execute` (MuJoCo C or MJX) / :class:`ExecTrace`, :func:`make_mjx_executor`,
+  :func:`reach_outcome` / :class:`ReachOutcome`, :func:`plant_clearance`
 """
 
 from jaxpick.sim._camera import CameraParams, box_to_target, camera_pose, project
@@ -24,6 +30,12 @@ from jaxpick.sim._kinematics import (ee_pose, forward_kinematics, goal_configura
                                      mat_to_quat, task_space)
 from jaxpick.sim._model import (EE_NAME, HOME_Q, ModelNotFoundError, arm_xml, joint_limits,
                                 load_model, menagerie_path, model_path)
+from jaxpick.sim._physics import (ExecTrace, PhysPlant, PickModel, PlantParams, PlantSim,
+                                  PlantState, ReachOutcome, execute, initial_state,
+                                  make_mjx_executor, make_plant_sim, plant_clearance, plant_scene,
+                                  reach_outcome, rest_geometry)
+from jaxpick.sim._plants import (REAL_OCCLUSION_COUNTS, REAL_RIPE_HIST, REAL_SPACING_QUARTILES,
+                                 REAL_UNRIPE_HIST, PlantConfig, make_plant, scene_statistics)
 from jaxpick.sim._rollout import rollout_mujoco
 from jaxpick.sim._scene import PlantScene, make_cluster, scene_xml
 from jaxpick.sim._validate import (Thresholds, ValidationResult, group_success_rate,
@@ -38,4 +50,9 @@ __all__ = [
     "min_jerk", "validate", "kinematic_check", "select_best", "group_success_rate", "Thresholds",
     "ValidationResult",
     "rollout_mujoco",
+    "ExecTrace", "PhysPlant", "PickModel", "PlantParams", "PlantSim", "PlantState",
+    "ReachOutcome", "execute", "initial_state", "make_mjx_executor", "make_plant_sim",
+    "plant_clearance", "plant_scene", "reach_outcome", "rest_geometry", "REAL_OCCLUSION_COUNTS",
+    "REAL_RIPE_HIST", "REAL_SPACING_QUARTILES", "REAL_UNRIPE_HIST", "PlantConfig", "make_plant",
+    "scene_statistics",
 ]

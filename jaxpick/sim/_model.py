@@ -41,6 +41,8 @@ TCP_OFFSET = 0.1034
 HOME_Q = np.array([-0.09, -1.60, 0.02, -3.07, -0.04, 2.90, 0.87])
 """The research group's home pose (start of the real joint-space demonstrations), rad."""
 JOINT_NAMES = tuple(f"joint{i}" for i in range(1, 8))
+CONTACT_BODIES = ("link5", "link6", "link7", "hand")
+"""Arm bodies whose capsules touch the plant when contacts are on (``arm_xml(contacts=True)``)."""
 ARM_BODIES = ("link0", "link1", "link2", "link3", "link4", "link5", "link6", "link7", "hand")
 # Franka Emika Panda datasheet limits.
 TORQUE_LIMITS = np.array([87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0])
@@ -170,7 +172,7 @@ def _fmt(v) -> str:
 
 
 def arm_xml(menagerie: str | os.PathLike | None = None, *, substeps: int = DEFAULT_SUBSTEPS,
-            scene_xml: str = "", camera_fovy: float = 43.082) -> str:
+            scene_xml: str = "", camera_fovy: float = 43.082, contacts: bool = False) -> str:
   """The derived MJCF text: the arm (see module docstring) plus optional scene worldbody XML.
 
   Args:
@@ -180,6 +182,11 @@ def arm_xml(menagerie: str | os.PathLike | None = None, *, substeps: int = DEFAU
       :func:`jaxpick.sim.scene_xml`.
     camera_fovy: vertical field of view of the ``eye_in_hand`` camera, degrees (default:
       ``CameraParams().fovy``, 720 px at fy = 912 px).
+    contacts: keep contacts and constraints on in the physics (the physical plants of
+      :mod:`jaxpick.sim._physics`): the distal capsules (``link5`` outwards, hand, fingers)
+      get ``contype="1" conaffinity="0"``, so they touch geoms with ``conaffinity="1"`` (the
+      plant) and not each other; the arm's joint limits are then enforced. Contacts are
+      frictionless (``condim="1"``).
 
   Returns:
     A self-contained MJCF string (no mesh files).
@@ -192,7 +199,9 @@ def arm_xml(menagerie: str | os.PathLike | None = None, *, substeps: int = DEFAU
   comp.attrib.pop("meshdir", None)
   opt = root.find("option")
   opt.attrib.update({"timestep": f"{CONTROL_DT / substeps:.10g}", "integrator": "implicitfast"})
-  ET.SubElement(opt, "flag", {"contact": "disable", "constraint": "disable"})
+  if not contacts:
+    ET.SubElement(opt, "flag", {"contact": "disable", "constraint": "disable"})
+  touch = {"contype": "1", "conaffinity": "0", "condim": "1"} if contacts else {}
   root.remove(root.find("asset"))
   for tag in ("tendon", "equality", "keyframe"):
     el = root.find(tag)
@@ -212,7 +221,8 @@ def arm_xml(menagerie: str | os.PathLike | None = None, *, substeps: int = DEFAU
       ET.SubElement(body, "geom", {
           "name": f"{name}_c{i}", "type": "capsule", "fromto": _fmt(np.r_[p0, p1]),
           "size": f"{r:.6g}", "contype": "0", "conaffinity": "0", "group": "3",
-          "rgba": "0.9 0.9 0.9 1", "mass": "0"})
+          "rgba": "0.9 0.9 0.9 1", "mass": "0",
+          **(touch if name in CONTACT_BODIES else {})})
   hand = next(b for b in wb.iter("body") if b.attrib.get("name") == "hand")
   for fname in ("left_finger", "right_finger"):
     f = next(b for b in hand.findall("body") if b.attrib.get("name") == fname)
@@ -222,7 +232,7 @@ def arm_xml(menagerie: str | os.PathLike | None = None, *, substeps: int = DEFAU
     ET.SubElement(hand, "geom", {
         "name": f"{side}_finger_c0", "type": "capsule", "fromto": _fmt([0, y, 0.065, 0, y, 0.1]),
         "size": "0.011", "contype": "0", "conaffinity": "0", "group": "3",
-        "rgba": "0.3 0.3 0.3 1", "mass": "0"})
+        "rgba": "0.3 0.3 0.3 1", "mass": "0", **touch})
   ET.SubElement(hand, "site", {"name": EE_NAME, "pos": f"0 0 {TCP_OFFSET}", "size": "0.005"})
   # Eye-in-hand camera on the hand, looking along the hand's z (MuJoCo cameras look along -z).
   ET.SubElement(hand, "camera", {"name": "eye_in_hand", "pos": "0.05 0 0.04",

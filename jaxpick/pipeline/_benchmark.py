@@ -1,0 +1,323 @@
+"""The physical harvest benchmark: schedulers on plants that move, bruise and lose berries.
+
+Per pick: observe the plant at rest (:func:`jaxpick.pipeline.observe`, detector noise) ->
+schedule -> target -> goal-conditioned ProMP samples validated for the arm (limits, speed,
+torque, self and floor; :func:`jaxpick.pipeline.plan_reach`) -> a straight grasp approach from
+the pre-grasp pose to the berry -> the sample chosen with the largest clearance to the plant
+the robot believes in -> executed in physics against the real plant, contacts on
+(:func:`jaxpick.sim.execute`) -> :func:`jaxpick.sim.reach_outcome` (picked, damaged, lost,
+pushed berries stay moved).
+
+* **Pick-One** re-observes the disturbed plant before every pick and re-schedules.
+* **Pick-All** observes and schedules once, and keeps the targets and the plant geometry of
+  that first view: where the berries have moved since, its reaches aim at the old positions.
+* **Oracle**: before each pick it plans a reach to every remaining ripe berry from the true
+  plant (no detector noise), executes them all in one batch from the current state, and
+  commits the one that picks its berry undamaged with the least disturbance of the others
+  (damaged or lost neighbours first, then how far they were pushed). It stops when no
+  candidate succeeds. An upper bound of a greedy kind.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxpick import sim
+from jaxpick.data.scene import Scene
+from jaxpick.pipeline._observe import observe, view_configuration
+from jaxpick.pipeline._reach import ProMPLibrary, plan_reach
+
+Scheduler = Callable[[Scene], np.ndarray]
+METRICS = ("yield", "ripe_damaged", "unripe_damaged", "lost", "attempts", "sim_seconds",
+           "wall_seconds")
+"""Per-harvest outcomes (``yield`` = ripe berries picked undamaged)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class BenchmarkConfig:
+  """Settings of a physical harvest.
+
+  Attributes:
+    num_samples: ProMP samples per reach (the conditioned mean is row 0 besides).
+    num_steps: control steps of the reach to the pre-grasp pose (30 Hz).
+    approach_steps, hold_steps: the grasp approach (pre-grasp -> berry centre, minimum-jerk in
+      joint space) and a hold at the end.
+    pixel_noise, depth_noise: detector noise (px, m) of the schedulers' observations.
+    pick: thresholds of the pick model.
+    oracle_samples: ProMP samples per candidate the oracle executes (best clearance first).
+    backend: ``"mujoco"`` or ``"mjx"`` for the executed reaches.
+    clearance_cap: m; clearances above it count as equal when choosing a sample (then the
+      closest to the goal wins).
+  """
+  num_samples: int = 8
+  num_steps: int = 150
+  approach_steps: int = 30
+  hold_steps: int = 5
+  pixel_noise: float = 2.0
+  depth_noise: float = 0.005
+  pick: sim.PickModel = sim.PickModel()
+  oracle_samples: int = 1
+  backend: str = "mujoco"
+  clearance_cap: float = 0.01
+
+  @property
+  def total_steps(self) -> int:
+    return self.num_steps + self.approach_steps + self.hold_steps
+
+
+@dataclasses.dataclass(frozen=True)
+class PickAttempt:
+  """One attempted pick of a physical harvest (``outcome`` None: no feasible reach)."""
+  round: int
+  berry: int
+  target_error: float
+  clearance: float
+  outcome: sim.ReachOutcome | None
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class PhysHarvest:
+  """One harvest of one plant. ``metrics``: :data:`METRICS`; ``state``: the plant at the end."""
+  mode: str
+  attempts: list
+  state: sim.PlantState
+  metrics: dict
+  trajectories: np.ndarray
+
+
+def random_scheduler(seed: int) -> Scheduler:
+  """Ripe berries in a uniformly random order (NumPy generator seeded once per scheduler)."""
+  rng = np.random.default_rng(seed)
+  return lambda scene: rng.permutation(np.flatnonzero(scene.ripe)).astype(np.int64)
+
+
+_approach_ik = jax.jit(lambda g, q, a: sim.goal_configuration(g, q, a))
+
+
+def _target(obs, det, key, cfg: BenchmarkConfig, camera: sim.CameraParams) -> np.ndarray:
+  """Back-projected noisy detection ``det`` (as :func:`jaxpick.pipeline.harvest`)."""
+  k_px, k_d = jax.random.split(key)
+  box = np.array(obs.scene.boxes[det], np.float64)
+  box[:2] += cfg.pixel_noise * np.asarray(jax.random.normal(k_px, (2,)), np.float64)
+  surface = obs.depth[det] - sim.PlantScene.berry_radius
+  surface += cfg.depth_noise * float(jax.random.normal(k_d, ()))
+  return np.asarray(sim.box_to_target(jnp.asarray(box, jnp.float32),
+                                      jnp.asarray(surface, jnp.float32),
+                                      jnp.asarray(obs.cam_pose, jnp.float32), camera,
+                                      radius=float(sim.PlantScene.berry_radius)), np.float64)
+
+
+def plan_pick(library: ProMPLibrary, target, q_start, believed: sim.PlantScene, present,
+              berry: int, *, key: jax.Array, cfg: BenchmarkConfig, top: int = 1):
+  """Reach + grasp approach trajectories to ``target`` (3,), best first.
+
+  Returns:
+    ``(trajectories (k, T, 7), clearances (k,))`` of the ``top`` feasible candidates
+    (arm-valid reach), ranked by clearance to ``believed`` (capped at ``cfg.clearance_cap``)
+    and then by final distance; k = 0 when no sample is feasible.
+  """
+  plan = plan_reach(library, target, q_start=q_start, key=key, plant=None,
+                    num_samples=cfg.num_samples, num_steps=cfg.num_steps)
+  trajs = plan.trajectories.astype(np.float64)
+  q_grasp, _ = _approach_ik(jnp.asarray(target[None], jnp.float32),
+                            jnp.asarray(plan.q_goal[None], jnp.float32),
+                            jnp.asarray(plan.approach[None], jnp.float32))
+  q_grasp = np.asarray(q_grasp[0], np.float64)
+  s = np.asarray(sim.min_jerk(jnp.linspace(0.0, 1.0, cfg.approach_steps + 1)[1:]), np.float64)
+  end = trajs[:, -1]
+  app = end[:, None] + s[None, :, None] * (q_grasp - end)[:, None]
+  hold = np.repeat(app[:, -1:], cfg.hold_steps, 1)
+  full = np.concatenate([trajs, app, hold], 1)
+  ok = np.asarray(plan.result["success"], bool) & np.isfinite(full).all((1, 2))
+  ok[0] = False  # the conditioned mean is not a sample
+  if not ok.any():
+    return np.zeros((0,) + full.shape[1:]), np.zeros(0)
+  cand = np.flatnonzero(ok)
+  clr = sim.plant_clearance(full[cand], believed, exclude=[berry], present=present)
+  score = np.minimum(clr, cfg.clearance_cap)
+  order = np.lexsort((plan.result["final_distance"][cand], -score))[:top]
+  return full[cand[order]], clr[order]
+
+
+def _metrics(plant: sim.PhysPlant, state: sim.PlantState, n_exec: int, cfg: BenchmarkConfig,
+             attempts: int, wall: float) -> dict:
+  ripe = plant.ripe
+  return {"yield": int((state.picked & ~state.damaged & ripe).sum()),
+          "ripe_damaged": int((state.damaged & ripe).sum()),
+          "unripe_damaged": int((state.damaged & ~ripe).sum()),
+          "lost": int(state.lost.sum()), "attempts": int(attempts),
+          "sim_seconds": float(n_exec * (cfg.total_steps - 1) / 30.0),
+          "wall_seconds": float(wall), "ripe": int(ripe.sum()), "unripe": int((~ripe).sum())}
+
+
+def harvest_physical(plant_sim: sim.PlantSim, library: ProMPLibrary, scheduler, *, key: jax.Array,
+                     mode: str = "pick_one", cfg: BenchmarkConfig = BenchmarkConfig(),
+                     camera: sim.CameraParams = sim.CameraParams(), mjx_fn=None) -> PhysHarvest:
+  """Harvests one physical plant with a scheduler (``mode`` ``"pick_one"`` / ``"pick_all"``)
+  or the oracle (``scheduler="oracle"``). See the module docstring.
+
+  Raises:
+    ValueError: unknown mode, or a scheduler returning indices that are not ripe detections.
+  """
+  if scheduler == "oracle":
+    return _harvest_oracle(plant_sim, library, key=key, cfg=cfg, mjx_fn=mjx_fn)
+  if mode not in ("pick_one", "pick_all"):
+    raise ValueError(f"harvest_physical: mode must be 'pick_one' or 'pick_all', got {mode!r}")
+  t0 = time.perf_counter()
+  plant = plant_sim.plant
+  ripe = plant.ripe
+  home = np.asarray(sim.HOME_Q, np.float64)
+  state = sim.initial_state(plant_sim)
+  tried = np.zeros(plant.n_berries, bool)
+
+  def look(state):
+    scene = sim.plant_scene(plant_sim, state)
+    left = state.present & ripe & ~tried
+    q_view = view_configuration(scene.berries[left if left.any() else state.present], home)
+    return scene, observe(scene, present=state.present, ripe=ripe & ~tried, q_view=q_view,
+                          camera=camera)
+
+  def order_of(obs):
+    order = np.asarray(scheduler(obs.scene), np.int64).reshape(-1)
+    if not set(order.tolist()) <= set(np.flatnonzero(obs.scene.ripe).tolist()):
+      raise ValueError(f"harvest_physical: the scheduler returned {order.tolist()}, not all "
+                       "ripe detections of the scene")
+    return list(order)
+
+  scene, obs = look(state)
+  queue = order_of(obs)
+  first_targets = {}
+  if mode == "pick_all":  # the first view's targets, kept for the whole harvest
+    for r, det in enumerate(queue):
+      k = jax.random.fold_in(jax.random.fold_in(key, 10_000 + r), 0)
+      first_targets[int(det)] = _target(obs, det, k, cfg, camera)
+  attempts, trajs, n_exec = [], [], 0
+  for attempt in range(int(ripe.sum())):
+    if mode == "pick_one" and attempt > 0:
+      scene, obs = look(state)
+      queue = order_of(obs)
+    while queue and (tried[obs.berry_index[queue[0]]]
+                     or not state.present[obs.berry_index[queue[0]]]):
+      queue.pop(0)
+    if not queue:
+      break
+    det = int(queue.pop(0))
+    berry = int(obs.berry_index[det])
+    k_det, k_reach = jax.random.split(jax.random.fold_in(key, attempt))
+    target = first_targets[det] if mode == "pick_all" else _target(obs, det, k_det, cfg, camera)
+    full, clr = plan_pick(library, target, obs.q_view, scene, state.present, berry,
+                          key=k_reach, cfg=cfg)
+    tried[berry] = True
+    err = float(np.linalg.norm(target - sim.rest_geometry(plant_sim, state)["centres"][berry]))
+    if len(full) == 0:
+      attempts.append(PickAttempt(attempt, berry, err, float("nan"), None))
+      continue
+    trace = sim.execute(plant_sim, state, full[:1], backend=cfg.backend, mjx_fn=mjx_fn)
+    out, state = sim.reach_outcome(plant_sim, state, trace, 0, berry, cfg.pick)
+    n_exec += 1
+    attempts.append(PickAttempt(attempt, berry, err, float(clr[0]), out))
+    trajs.append(full[0])
+  return PhysHarvest(mode=mode, attempts=attempts, state=state,
+                     metrics=_metrics(plant, state, n_exec, cfg, len(attempts),
+                                      time.perf_counter() - t0),
+                     trajectories=np.array(trajs).reshape(-1, cfg.total_steps, 7))
+
+
+def _harvest_oracle(plant_sim, library, *, key, cfg: BenchmarkConfig, mjx_fn=None) -> PhysHarvest:
+  t0 = time.perf_counter()
+  plant = plant_sim.plant
+  home = np.asarray(sim.HOME_Q, np.float64)
+  state = sim.initial_state(plant_sim)
+  attempts, trajs = [], []
+  for attempt in range(int(plant.ripe.sum())):
+    cands = np.flatnonzero(state.present & plant.ripe)
+    if cands.size == 0:
+      break
+    scene = sim.plant_scene(plant_sim, state)
+    q_view = view_configuration(scene.berries[cands], home)
+    rows, owner, clrs = [], [], []
+    for c in cands:
+      k = jax.random.fold_in(jax.random.fold_in(key, attempt), int(c) + 1)
+      full, clr = plan_pick(library, scene.berries[c], q_view, scene, state.present, int(c),
+                            key=k, cfg=cfg, top=cfg.oracle_samples)
+      rows.extend(full)
+      owner.extend([int(c)] * len(full))
+      clrs.extend(clr.tolist())
+    if not rows:
+      break
+    trace = sim.execute(plant_sim, state, np.stack(rows), backend=cfg.backend, mjx_fn=mjx_fn)
+    best, best_key = None, None
+    for r, c in enumerate(owner):
+      out, new = sim.reach_outcome(plant_sim, state, trace, r, c, cfg.pick)
+      if not out.picked:
+        continue
+      rank = (out.target_damaged, out.disturbance)
+      if best is None or rank < best_key:
+        best, best_key = (r, out, new), rank
+    if best is None:
+      break
+    r, out, state = best
+    attempts.append(PickAttempt(attempt, out.target, 0.0, float(clrs[r]), out))
+    trajs.append(rows[r])
+  return PhysHarvest(mode="oracle", attempts=attempts, state=state,
+                     metrics=_metrics(plant, state, len(attempts), cfg, len(attempts),
+                                      time.perf_counter() - t0),
+                     trajectories=np.array(trajs).reshape(-1, cfg.total_steps, 7))
+
+
+def mean_ci(x, level: float = 0.95) -> dict:
+  """Mean and the t-interval of the mean over the entries of ``x`` (n,)."""
+  from scipy import stats
+  x = np.asarray(x, np.float64)
+  n = len(x)
+  m = float(x.mean()) if n else float("nan")
+  if n < 2:
+    return {"mean": m, "lo": float("nan"), "hi": float("nan"), "n": n}
+  h = float(stats.t.ppf(0.5 + level / 2, n - 1) * x.std(ddof=1) / np.sqrt(n))
+  return {"mean": m, "lo": m - h, "hi": m + h, "n": n}
+
+
+def summarize(per_plant: dict, baseline: str = "min_max") -> dict:
+  """Means with 95 % CIs over plants and paired differences against ``baseline``.
+
+  Args:
+    per_plant: ``{run name ("<scheduler>/<mode>" or "oracle"): {plant: metrics dict}}``.
+    baseline: the scheduler compared against, in the same mode (the oracle against its
+      Pick-One run).
+
+  Returns:
+    ``{run: {"n": plants, metric: mean_ci, "diff_vs_<baseline>": {metric: mean_ci of the
+    paired difference, "significant": CI excludes 0}}}``, over the plants every run shares.
+  """
+  common = set.intersection(*(set(v) for v in per_plant.values())) if per_plant else set()
+  plants = sorted(common)
+  out = {}
+  for run, per in per_plant.items():
+    row = {"n": len(plants)}
+    for m in METRICS:
+      row[m] = mean_ci([per[p][m] for p in plants])
+    mode = run.split("/")[1] if "/" in run else "pick_one"
+    base = f"{baseline}/{mode}"
+    if base in per_plant and base != run:
+      diff = {}
+      for m in METRICS:
+        d = mean_ci([per[p][m] - per_plant[base][p][m] for p in plants])
+        d["significant"] = bool(d["lo"] > 0 or d["hi"] < 0)
+        diff[m] = d
+      row[f"diff_vs_{baseline}"] = {"baseline": base, **diff}
+    out[run] = row
+  return out
+
+
+def paired_difference(per_plant: dict, run_a: str, run_b: str, metric: str = "yield") -> dict:
+  """Mean and 95 % CI of ``run_a - run_b`` for one metric over their common plants."""
+  plants = sorted(set(per_plant[run_a]) & set(per_plant[run_b]))
+  d = mean_ci([per_plant[run_a][p][metric] - per_plant[run_b][p][metric] for p in plants])
+  d["significant"] = bool(d["lo"] > 0 or d["hi"] < 0)
+  return d

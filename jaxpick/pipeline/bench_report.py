@@ -1,0 +1,246 @@
+"""The physical harvest benchmark's report: runs, per-plant JSON lines, table, plots.
+
+:func:`run_benchmark` harvests the benchmark plants (``jaxpick.sim.make_plant(seed)``) with
+every scheduler in both modes and the oracle, appending one JSON line per plant to
+``<out>/plants_<shard>.jsonl`` (so a run that is stopped keeps what it did, and several shards
+can run at once). :func:`benchmark_report` reads every such file and writes ``report.json``,
+``table.md`` and the plots. ``scripts/harvest.py --benchmark`` runs both.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import pathlib
+import time
+from collections.abc import Sequence
+
+import jax
+import numpy as np
+
+from jaxpick import sim
+from jaxpick.pipeline._benchmark import (METRICS, BenchmarkConfig, harvest_physical,
+                                         paired_difference, random_scheduler, summarize)
+from jaxpick.pipeline._harvest import gat_scheduler, heuristic_scheduler
+from jaxpick.pipeline._reach import fit_library
+
+SCHEDULERS = ("random", "min_max", "easiness", "gat")
+MODES = ("pick_one", "pick_all")
+DEFAULT_PLANTS = 100
+
+
+def run_benchmark(out_dir, *, plants: Sequence[int] = range(DEFAULT_PLANTS),
+                  shard: tuple[int, int] = (0, 1), schedulers: Sequence[str] = SCHEDULERS,
+                  modes: Sequence[str] = MODES, oracle: bool = True, gat_checkpoint=None,
+                  demos=None, cfg: BenchmarkConfig = BenchmarkConfig(),
+                  plant_config: sim.PlantConfig = sim.PlantConfig(), seed: int = 0,
+                  verbose: bool = True) -> pathlib.Path:
+  """Harvests plants ``plants[shard[0]::shard[1]]``; one JSON line per plant.
+
+  Every run of a plant uses the same key (``fold_in(key(seed), plant)``): the detector noise
+  and the ProMP samples are common random numbers across schedulers. Plants already in the
+  shard's file are skipped (a stopped run resumes).
+
+  Returns:
+    The JSON-lines file written.
+  """
+  from jaxpick.pipeline.report import load_or_make_demos
+  out = pathlib.Path(out_dir)
+  out.mkdir(parents=True, exist_ok=True)
+  path = out / f"plants_{shard[0]}of{shard[1]}.jsonl"
+  done = {json.loads(line)["plant"] for line in path.read_text().splitlines()} \
+      if path.exists() else set()
+  d, where = load_or_make_demos(demos)
+  library = fit_library(d)
+  fns = {}
+  for name in schedulers:
+    if name in ("min_max", "easiness"):
+      fns[name] = heuristic_scheduler(name)
+    elif name == "gat":
+      if gat_checkpoint is None:
+        if verbose:
+          print("no GAT checkpoint given: the 'gat' scheduler is left out", flush=True)
+        continue
+      fns[name] = gat_scheduler(gat_checkpoint)
+    elif name != "random":
+      raise ValueError(f"run_benchmark: unknown scheduler {name!r}; known: {SCHEDULERS}")
+  root = jax.random.key(seed)
+  meta = {"demos": where, "cfg": _jsonable(dataclasses.asdict(cfg)),
+          "plant_config": _jsonable(dataclasses.asdict(plant_config)),
+          "schedulers": list(schedulers), "modes": list(modes), "oracle": oracle,
+          "gat_checkpoint": None if gat_checkpoint is None else str(gat_checkpoint)}
+  (out / f"meta_{shard[0]}of{shard[1]}.json").write_text(json.dumps(meta, indent=1))
+  for p in list(plants)[shard[0]::shard[1]]:
+    if p in done:
+      continue
+    t0 = time.perf_counter()
+    plant = sim.make_plant(int(p), plant_config)
+    ps = sim.make_plant_sim(plant)
+    key = jax.random.fold_in(root, int(p))
+    runs, picks = {}, {}
+    todo = [(n, m) for n in schedulers if n == "random" or n in fns for m in modes]
+    if oracle:
+      todo.append(("oracle", None))
+    for name, mode in todo:
+      fn = ("oracle" if name == "oracle" else
+            random_scheduler(int(p)) if name == "random" else fns[name])
+      h = harvest_physical(ps, library, fn, key=key, mode=mode or "pick_one", cfg=cfg)
+      run = "oracle" if name == "oracle" else f"{name}/{mode}"
+      runs[run] = h.metrics
+      picks[run] = [[a.berry, None if a.outcome is None else
+                     [int(a.outcome.picked), int(a.outcome.target_damaged),
+                      round(a.outcome.target_force, 3), round(a.outcome.max_other_force, 3),
+                      len(a.outcome.newly_damaged), len(a.outcome.newly_lost),
+                      round(float(np.delete(a.outcome.displacement, a.outcome.target).sum()),
+                            4)]] for a in h.attempts]
+    line = {"plant": int(p), "n_ripe": int(plant.ripe.sum()),
+            "n_unripe": int((~plant.ripe).sum()), "runs": runs, "picks": picks,
+            "seconds": round(time.perf_counter() - t0, 2)}
+    with path.open("a") as f:
+      f.write(json.dumps(line) + "\n")
+    if verbose:
+      print(f"plant {p}: " + ", ".join(f"{r} {m['yield']}/{m['ripe']}" for r, m in runs.items())
+            + f" ({line['seconds']:.1f} s)", flush=True)
+  return path
+
+
+def _jsonable(x):
+  if isinstance(x, dict):
+    return {k: _jsonable(v) for k, v in x.items()}
+  if isinstance(x, (list, tuple)):
+    return [_jsonable(v) for v in x]
+  return x
+
+
+def load_plants(out_dir) -> list[dict]:
+  """Every plant line of every shard file in ``out_dir`` (sorted by plant, duplicates dropped)."""
+  seen = {}
+  for f in sorted(pathlib.Path(out_dir).glob("plants_*.jsonl")):
+    for line in f.read_text().splitlines():
+      if line.strip():
+        r = json.loads(line)
+        seen.setdefault(r["plant"], r)
+  return [seen[k] for k in sorted(seen)]
+
+
+def benchmark_report(out_dir, *, plots: bool = True) -> dict:
+  """Summarises the plants in ``out_dir``: ``report.json``, ``table.md``, plots.
+
+  Returns:
+    The report dict: ``n_plants``, ``summary`` (:func:`jaxpick.pipeline.summarize`),
+    ``oracle_vs_random`` / ``oracle_gap`` (paired yield differences), ``table`` (Markdown).
+  """
+  out = pathlib.Path(out_dir)
+  rows = load_plants(out)
+  if not rows:
+    raise ValueError(f"benchmark_report: no plants_*.jsonl lines in {out}")
+  per_plant: dict = {}
+  for r in rows:
+    for run, m in r["runs"].items():
+      per_plant.setdefault(run, {})[r["plant"]] = m
+  summ = summarize(per_plant)
+  rep = {"n_plants": len(rows), "plants": [r["plant"] for r in rows], "summary": summ,
+         "ripe_total": int(sum(r["n_ripe"] for r in rows)),
+         "unripe_total": int(sum(r["n_unripe"] for r in rows)),
+         "seconds_total": round(sum(r["seconds"] for r in rows), 1)}
+  if "oracle" in per_plant:
+    rep["oracle_vs"] = {run: paired_difference(per_plant, "oracle", run)
+                        for run in per_plant if run != "oracle"}
+    best = max((run for run in per_plant if run != "oracle"),
+               key=lambda r: summ[r]["yield"]["mean"])
+    rep["oracle_gap"] = {"best_scheduler": best, **rep["oracle_vs"][best]}
+  metas = sorted(out.glob("meta_*.json"))
+  if metas:
+    rep["meta"] = json.loads(metas[0].read_text())
+  rep["table"] = format_table(rep)
+  (out / "report.json").write_text(json.dumps(rep, indent=1))
+  (out / "table.md").write_text(rep["table"] + "\n")
+  if plots:
+    rep["plots"] = plot_benchmark(rep, out)
+  return rep
+
+
+def _ci(c: dict, fmt: str = "{:.2f}") -> str:
+  return f"{fmt.format(c['mean'])} [{fmt.format(c['lo'])}, {fmt.format(c['hi'])}]"
+
+
+def format_table(rep: dict) -> str:
+  """Markdown: per run the mean [95 % CI] of each metric, and the paired yield and damage
+  differences against min-max of the same mode (``*``: the CI excludes 0)."""
+  s = rep["summary"]
+  head = ("| run | yield | ripe damaged | unripe damaged | lost | attempts | sim s | wall s | "
+          "yield - min-max | ripe dmg - min-max |")
+  lines = [f"{rep['n_plants']} plants, {rep['ripe_total']} ripe and {rep['unripe_total']} "
+           "unripe berries; per plant: mean [95 % CI]", "", head,
+           "|" + "---|" * 10]
+  order = sorted(s, key=lambda r: (r == "oracle", r.split("/")[-1], r))
+  for run in order:
+    row = s[run]
+    d = row.get("diff_vs_min_max")
+    dy = "baseline" if run.startswith("min_max/") else (
+        _ci(d["yield"]) + (" *" if d["yield"]["significant"] else "") if d else "")
+    dd = "" if not d else _ci(d["ripe_damaged"]) + (" *" if d["ripe_damaged"]["significant"]
+                                                      else "")
+    lines.append(f"| {run} | {_ci(row['yield'])} | {_ci(row['ripe_damaged'])} | "
+                 f"{_ci(row['unripe_damaged'])} | {_ci(row['lost'])} | "
+                 f"{_ci(row['attempts'])} | {row['sim_seconds']['mean']:.1f} | "
+                 f"{row['wall_seconds']['mean']:.2f} | {dy} | {dd} |")
+  if "oracle_gap" in rep:
+    g = rep["oracle_gap"]
+    lines += ["", f"Oracle gap (oracle - best scheduler, {g['best_scheduler']}): yield "
+              f"{_ci(g)} per plant" + (" (significant)" if g["significant"] else "")]
+    for run in ("random/pick_one", "random/pick_all"):
+      if run in rep["oracle_vs"]:
+        v = rep["oracle_vs"][run]
+        lines.append(f"Oracle - {run}: yield {_ci(v)} per plant"
+                     + (" (significant)" if v["significant"] else ""))
+  return "\n".join(lines)
+
+
+def plot_benchmark(rep: dict, out_dir) -> list[str]:
+  """Two PNGs: the mean yield / damage per run with 95 % CIs, and the paired yield
+  differences against min-max."""
+  import matplotlib
+  matplotlib.use("Agg")
+  import matplotlib.pyplot as plt
+  s = rep["summary"]
+  runs = sorted(s, key=lambda r: (r == "oracle", r.split("/")[-1], r))
+  out = pathlib.Path(out_dir)
+  paths = []
+  fig, axes = plt.subplots(1, 3, figsize=(15, 4.5))
+  for ax, m in zip(axes, ("yield", "ripe_damaged", "lost")):
+    mean = np.array([s[r][m]["mean"] for r in runs])
+    err = np.array([[s[r][m]["mean"] - s[r][m]["lo"], s[r][m]["hi"] - s[r][m]["mean"]]
+                    for r in runs]).T
+    colors = ["tab:purple" if r == "oracle" else "tab:blue" if r.endswith("pick_one")
+              else "tab:orange" for r in runs]
+    ax.bar(range(len(runs)), mean, yerr=np.nan_to_num(err), color=colors, capsize=3)
+    ax.set_xticks(range(len(runs)), runs, rotation=60, ha="right", fontsize=8)
+    ax.set_title(f"{m} per plant (mean, 95 % CI)")
+  fig.suptitle(f"physical harvest benchmark, {rep['n_plants']} plants "
+               "(blue Pick-One, orange Pick-All, purple oracle)")
+  fig.tight_layout()
+  p = out / "benchmark_metrics.png"
+  fig.savefig(p, dpi=80)
+  plt.close(fig)
+  paths.append(str(p))
+  diffs = [(r, s[r]["diff_vs_min_max"]["yield"]) for r in runs if "diff_vs_min_max" in s[r]]
+  if diffs:
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for i, (r, d) in enumerate(diffs):
+      ax.errorbar(d["mean"], i, xerr=[[d["mean"] - d["lo"]], [d["hi"] - d["mean"]]], fmt="o",
+                  color="tab:red" if d["significant"] else "tab:grey", capsize=3)
+    ax.axvline(0, color="k", lw=0.8)
+    ax.set_yticks(range(len(diffs)), [r for r, _ in diffs])
+    ax.set_xlabel("yield - min-max (same mode), berries per plant; red: CI excludes 0")
+    ax.set_title("paired yield differences, 95 % CI")
+    fig.tight_layout()
+    p = out / "benchmark_diffs.png"
+    fig.savefig(p, dpi=80)
+    plt.close(fig)
+    paths.append(str(p))
+  return paths
+
+
+__all__ = ["run_benchmark", "benchmark_report", "load_plants", "format_table", "plot_benchmark",
+           "SCHEDULERS", "MODES", "DEFAULT_PLANTS", "METRICS"]
