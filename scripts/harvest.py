@@ -8,6 +8,7 @@ Usage:
       [--view look_at|home] [--backend auto|mjx|mujoco] [--dense]
   python scripts/harvest.py --benchmark [--out runs/benchmark] [--plants 100]
       [--shard I N] [--report-only] [--gat runs/gat] [--schedulers ...] [--bruise-force 1.5]
+      [--dense] [--no-oracle]
 
 ``--benchmark``: the physical harvest benchmark (``jaxpick.pipeline.bench_report``): every
 scheduler (random, min-max, easiness and the GAT when a checkpoint is given or ``runs/gat``
@@ -76,8 +77,8 @@ def _benchmark(a, ap):
   from jaxpick import sim
   from jaxpick.pipeline._benchmark import BenchmarkConfig
   from jaxpick.pipeline.report import HEURISTICS
-  from jaxpick.pipeline.bench_report import (DEFAULT_PLANTS, SCHEDULERS, benchmark_report,
-                                             run_benchmark)
+  from jaxpick.pipeline.bench_report import (DEFAULT_PLANTS, DENSE_PLANTS, SCHEDULERS,
+                                             benchmark_report, run_benchmark)
   out = a.out if a.out != "runs/harvest" else "runs/benchmark"
   schedulers = SCHEDULERS if a.schedulers == list(HEURISTICS) else a.schedulers
   bad = set(schedulers) - set(SCHEDULERS)
@@ -95,7 +96,8 @@ def _benchmark(a, ap):
   if not a.report_only:
     run_benchmark(out, plants=range(a.plants or DEFAULT_PLANTS), shard=tuple(a.shard),
                   schedulers=schedulers, modes=a.modes, oracle=not a.no_oracle,
-                  gat_checkpoint=gat, demos=a.demos, cfg=cfg, seed=a.seed)
+                  gat_checkpoint=gat, demos=a.demos, cfg=cfg, seed=a.seed,
+                  plant_config=DENSE_PLANTS if a.dense else sim.PlantConfig())
   rep = benchmark_report(out)
   print(rep["table"])
   print(f"report: {out}/report.json")

@@ -12,8 +12,18 @@ Public API (see ``docs/pipeline.md``):
 - harvesting: :func:`harvest` (Pick-One or Pick-All) / :class:`HarvestResult`,
   :class:`PickRecord`, :func:`compare_modes`, schedulers :func:`heuristic_scheduler` and
   :func:`gat_scheduler`
+- the physical harvest benchmark (plants that move, bruise and lose berries;
+  ``docs/pipeline.md``): :func:`harvest_physical` (Pick-One, Pick-All, ``"oracle"``) /
+  :class:`PhysHarvest`, :class:`PickAttempt`, :class:`BenchmarkConfig`, :func:`plan_pick`,
+  :func:`random_scheduler`, statistics :func:`summarize`, :func:`mean_ci`,
+  :func:`paired_difference`, :data:`BENCHMARK_METRICS`; files and plots in
+  :mod:`jaxpick.pipeline.bench_report`
 """
 
+from jaxpick.pipeline._benchmark import METRICS as BENCHMARK_METRICS
+from jaxpick.pipeline._benchmark import (BenchmarkConfig, PhysHarvest, PickAttempt,
+                                         harvest_physical, mean_ci, paired_difference, plan_pick,
+                                         random_scheduler, summarize)
 from jaxpick.pipeline._harvest import (MODES, HarvestResult, PickRecord, Scheduler,
                                        compare_modes, gat_scheduler, harvest,
                                        heuristic_scheduler)
@@ -27,4 +37,6 @@ __all__ = [
     "harvest", "heuristic_scheduler", "Observation", "observe", "view_configuration",
     "DEFAULT_STANDOFF", "DEFAULT_STEPS", "ProMPLibrary", "ReachPlan", "fit_library",
     "plan_reach", "pregrasp_goal", "library_from_distributions",
+    "BENCHMARK_METRICS", "BenchmarkConfig", "PhysHarvest", "PickAttempt", "harvest_physical",
+    "mean_ci", "paired_difference", "plan_pick", "random_scheduler", "summarize",
 ]

@@ -27,6 +27,9 @@ from jaxpick.pipeline._reach import fit_library
 SCHEDULERS = ("random", "min_max", "easiness", "gat")
 MODES = ("pick_one", "pick_all")
 DEFAULT_PLANTS = 100
+DENSE_PLANTS = sim.PlantConfig(area_per_berry=0.002, max_ripe=10, max_unripe=12)
+"""The dense setting: 57 % of the default patch area per berry, larger clusters allowed
+(counts still drawn from the real histograms, capped at 10 ripe and 12 unripe)."""
 
 
 def run_benchmark(out_dir, *, plants: Sequence[int] = range(DEFAULT_PLANTS),
@@ -243,4 +246,4 @@ def plot_benchmark(rep: dict, out_dir) -> list[str]:
 
 
 __all__ = ["run_benchmark", "benchmark_report", "load_plants", "format_table", "plot_benchmark",
-           "SCHEDULERS", "MODES", "DEFAULT_PLANTS", "METRICS"]
+           "SCHEDULERS", "MODES", "DEFAULT_PLANTS", "DENSE_PLANTS", "METRICS"]

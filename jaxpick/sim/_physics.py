@@ -192,7 +192,8 @@ class PlantSim:
   Attributes:
     plant: the plant; model: the compiled model (arm qpos first, then the plant hinges).
     plant_qadr: (npq,) qpos addresses of the plant hinges (berries first, 2 per berry).
-    berry_geom, stem_geom: (n,) geom ids; leaf_geom: (k,); sensor_adr: (n,) touch sensors.
+    berry_geom, stem_geom: (n,) geom ids; leaf_geom: (k,); sensor_adr: (n,) touch sensors;
+    touch_site: (n,) their sites.
     tcp_site: the ``tcp`` site id.
     substeps: physics steps per 30 Hz control step.
   """
@@ -203,6 +204,7 @@ class PlantSim:
   stem_geom: np.ndarray
   leaf_geom: np.ndarray
   sensor_adr: np.ndarray
+  touch_site: np.ndarray
   tcp_site: int
   substeps: int
   xml: str
@@ -232,6 +234,9 @@ def make_plant_sim(plant: PhysPlant, substeps: int = _model.DEFAULT_SUBSTEPS) ->
                   stem_geom=np.array([gid(f"pstem_{i}") for i in range(n)], np.int64),
                   leaf_geom=np.array([gid(f"pleaf_{i}") for i in range(k)], np.int64),
                   sensor_adr=sadr,
+                  touch_site=np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE,
+                                                         f"ptouch_{i}") for i in range(n)],
+                                      np.int64),
                   tcp_site=mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, _model.EE_NAME),
                   substeps=substeps, xml=xml)
 
@@ -262,30 +267,34 @@ def initial_state(sim: PlantSim) -> PlantState:
                     lost=z.copy(), damaged=z.copy())
 
 
-def _model_fields(sim: PlantSim, state: PlantState) -> tuple[np.ndarray, np.ndarray]:
-  """``(qpos_spring, geom_pos)`` of the model in ``state``."""
+def _model_fields(sim: PlantSim, state: PlantState):
+  """``(qpos_spring, geom_pos, site_pos)`` of the model in ``state`` (removed berries and their
+  touch sites moved away)."""
   m = sim.model
   qs = m.qpos0.copy()
   qs[sim.plant_qadr] = state.rest
-  gp = _base_geom_pos(sim).copy()
+  gp, sp = _base_pos(sim)
+  gp, sp = gp.copy(), sp.copy()
   gone = ~state.present
   gp[sim.berry_geom[gone]] += REMOVED_OFFSET
-  return qs, gp
+  sp[sim.touch_site[gone]] += REMOVED_OFFSET
+  return qs, gp, sp
 
 
-def _base_geom_pos(sim: PlantSim) -> np.ndarray:
-  base = getattr(sim, "_geom_pos0", None)
+def _base_pos(sim: PlantSim):
+  base = getattr(sim, "_pos0", None)
   if base is None:
-    base = sim.model.geom_pos.copy()
-    object.__setattr__(sim, "_geom_pos0", base)
+    base = (sim.model.geom_pos.copy(), sim.model.site_pos.copy())
+    object.__setattr__(sim, "_pos0", base)
   return base
 
 
 def _apply(sim: PlantSim, state: PlantState) -> None:
   """Writes ``state`` into the MuJoCo C model (qpos_spring, removed berries)."""
-  qs, gp = _model_fields(sim, state)
+  qs, gp, sp = _model_fields(sim, state)
   sim.model.qpos_spring[:] = qs
   sim.model.geom_pos[:] = gp
+  sim.model.site_pos[:] = sp
 
 
 def rest_geometry(sim: PlantSim, state: PlantState, q_arm=None) -> dict[str, np.ndarray]:
@@ -388,10 +397,11 @@ def execute(sim: PlantSim, state: PlantState, trajectories, *, backend: str = "m
                      f"{traj.shape}")
   if backend == "mjx":
     fn = mjx_fn or make_mjx_executor(sim)
-    qs, gp = _model_fields(sim, state)
+    qs, gp, sp = _model_fields(sim, state)
     q, f, qmax, qmin, qfin = (np.asarray(x, np.float64) for x in fn(
         jnp.asarray(traj, jnp.float32), jnp.asarray(qs, jnp.float32),
-        jnp.asarray(gp, jnp.float32), jnp.asarray(state.rest, jnp.float32)))
+        jnp.asarray(gp, jnp.float32), jnp.asarray(sp, jnp.float32),
+        jnp.asarray(state.rest, jnp.float32)))
     return _finish(sim, qfin, q_arm=q, force=f, plant_q_max=qmax, plant_q_min=qmin)
   if backend != "mujoco":
     raise ValueError(f"jaxpick.sim.execute: backend must be 'mujoco' or 'mjx', got {backend!r}")
@@ -428,7 +438,7 @@ def execute(sim: PlantSim, state: PlantState, trajectories, *, backend: str = "m
 
 def make_mjx_executor(sim: PlantSim):
   """The batched MJX executor of a plant: ``(traj (N, T, 7), qpos_spring (nq,), geom_pos
-  (ngeom, 3), rest (npq,)) -> (q_arm, force, plant_q_max, plant_q_min, q_final)``, one jit
+  (ngeom, 3), site_pos (nsite, 3), rest (npq,)) -> (q_arm, force, plant_q_max, plant_q_min, q_final)``, one jit
   (fusion pass off on CPU, ``NOTES.md``); the plant's state is a traced argument, so it
   compiles once per plant and trajectory shape."""
   mjx = _rollout.import_mjx()
@@ -439,9 +449,9 @@ def make_mjx_executor(sim: PlantSim):
   qadr = jnp.asarray(sim.plant_qadr)
   sadr = jnp.asarray(sim.sensor_adr)
 
-  def one(traj, qpos_spring, geom_pos, rest):
+  def one(traj, qpos_spring, geom_pos, site_pos, rest):
     with _rollout.mjx_numpy_config():
-      mx = mx0.replace(qpos_spring=qpos_spring, geom_pos=geom_pos)
+      mx = mx0.replace(qpos_spring=qpos_spring, geom_pos=geom_pos, site_pos=site_pos)
       d = mjx.make_data(mx)
       dt_ = d.qpos.dtype
       traj = traj.astype(dt_)
@@ -474,7 +484,7 @@ def make_mjx_executor(sim: PlantSim):
       f = jnp.concatenate([jnp.zeros_like(f[:1]), f], 0)
       return q, f, qmax, qmin, d.qpos
 
-  return K.cpu_safe_jit(jax.vmap(one, in_axes=(0, None, None, None)))
+  return K.cpu_safe_jit(jax.vmap(one, in_axes=(0, None, None, None, None)))
 
 
 @dataclasses.dataclass(frozen=True)

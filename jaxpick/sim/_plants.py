@@ -3,8 +3,8 @@
 Measured on the 870 scenes of ``strawberry_scheduling`` (train + val, ``jaxpick.data.load_real``,
 scenes with >= 2 ripe berries): ripe berries per cluster 2-17 (median 3, mean 3.7), unripe
 0-24 (median 5, mean 6.3); of the ripe berries 27.8 % occluded, 6.8 % occluding, 2.7 % both,
-62.8 % neither; the nearest neighbour of a berry (box centres, image plane) lies a median 1.29
-box sizes away (quartiles 0.93 and 1.95). The histograms below are those counts; the test
+62.8 % neither; the nearest neighbour of a berry (box centres, image plane) lies a median 1.05
+ripe-box sizes away (quartiles 0.74 and 1.63; :func:`scene_statistics`). The histograms below are those counts; the test
 ``tests/sim/test_plants.py`` recomputes them from the data when it is present.
 
 The generator draws the ripe and unripe counts from those histograms (capped at
@@ -30,8 +30,8 @@ REAL_UNRIPE_HIST = (36, 75, 62, 102, 86, 80, 72, 59, 57, 39, 52, 27, 33, 29, 12,
 """Scenes with k unripe berries."""
 REAL_OCCLUSION_COUNTS = (898, 219, 86, 2030)
 """Ripe berries per occlusion class (occluded, occluding, occluded/occluding, neither)."""
-REAL_SPACING_QUARTILES = (0.93, 1.29, 1.95)
-"""Nearest-neighbour distance of box centres / median box size: quartiles 25, 50, 75 %."""
+REAL_SPACING_QUARTILES = (0.74, 1.05, 1.63)
+"""Nearest-neighbour distance of box centres / the scene's median ripe box size: quartiles."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -49,10 +49,10 @@ class PlantConfig:
   """
   max_ripe: int = 8
   max_unripe: int = 10
-  area_per_berry: float = 0.0045
-  depth: float = 0.05
+  area_per_berry: float = 0.0035
+  depth: float = 0.06
   back_leaves: int = 4
-  front_leaf_rate: float = 3.0
+  front_leaf_rate: float = 4.0
   peduncle: tuple = (0.04, 0.10)
   params: _physics.PlantParams = _physics.PlantParams()
 
