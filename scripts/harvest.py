@@ -54,6 +54,8 @@ def main(argv=None):
                   help="benchmark: only summarise the plants already in --out")
   ap.add_argument("--bruise-force", type=float, default=None, help="benchmark: N")
   ap.add_argument("--no-oracle", action="store_true", help="benchmark: leave the oracle out")
+  ap.add_argument("--plant-set", action="append", default=[], metavar="FIELD=VALUE",
+                  help="benchmark: override a jaxpick.sim.PlantConfig field (repeatable)")
   a = ap.parse_args(argv)
   if a.benchmark:
     return _benchmark(a, ap)
@@ -69,6 +71,18 @@ def main(argv=None):
   print(format_harvest_report(rep))
   print(f"report: {a.out}/report.json")
   return rep
+
+
+def _plant_config(a, ap, base):
+  import dataclasses
+  over = {}
+  fields = {f.name: f for f in dataclasses.fields(base)}
+  for item in a.plant_set:
+    k, _, v = item.partition("=")
+    if k not in fields or k in ("params", "peduncle"):
+      ap.error(f"--plant-set: unknown or non-scalar PlantConfig field {k!r}")
+    over[k] = type(getattr(base, k))(v)
+  return dataclasses.replace(base, **over)
 
 
 def _benchmark(a, ap):
@@ -97,7 +111,7 @@ def _benchmark(a, ap):
     run_benchmark(out, plants=range(a.plants or DEFAULT_PLANTS), shard=tuple(a.shard),
                   schedulers=schedulers, modes=a.modes, oracle=not a.no_oracle,
                   gat_checkpoint=gat, demos=a.demos, cfg=cfg, seed=a.seed,
-                  plant_config=DENSE_PLANTS if a.dense else sim.PlantConfig())
+                  plant_config=_plant_config(a, ap, DENSE_PLANTS if a.dense else sim.PlantConfig()))
   rep = benchmark_report(out)
   print(rep["table"])
   print(f"report: {out}/report.json")

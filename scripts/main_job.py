@@ -11,7 +11,9 @@ Runs, on the bundled real data in ``../shared/data`` (or ``$JAXPICK_DATA``):
    trajectories validated in simulation (``runs/promp``);
 4. the harvest pipeline on the five simulated plants (``runs/harvest``): detections ->
    schedule (min-max and the GAT just trained) -> target -> goal-conditioned ProMP samples
-   validated with the plant -> pick, in Pick-One and Pick-All mode.
+   validated with the plant -> pick, in Pick-One and Pick-All mode; then a small version of
+   the physical harvest benchmark (``runs/harvest_benchmark``: 6 generated plants that move,
+   bruise and lose berries; random, min-max and the GAT in both modes, and the oracle).
 
 Where the real data is absent it says so and uses synthetic scenes for steps 1-2 (and skips
 the real ProMP files). Every step writes JSON and PNG files; a summary is printed at the end.
@@ -109,6 +111,17 @@ def run_harvest(out: pathlib.Path, gat_dir: pathlib.Path | None) -> dict:
   rep = harvest_report(out / "harvest", demos=demos if demos.exists() else None,
                        schedulers=("min_max",), gat_checkpoint=gat_dir)
   print(format_harvest_report(rep))
+  from jaxpick.pipeline.bench_report import benchmark_report, run_benchmark
+  print("\nphysical harvest benchmark, small version (6 plants; the full one: "
+        "scripts/harvest.py --benchmark)", flush=True)
+  bench = out / "harvest_benchmark"
+  run_benchmark(bench, plants=range(6), schedulers=("random", "min_max", "gat"),
+                gat_checkpoint=gat_dir, demos=demos if demos.exists() else None)
+  brep = benchmark_report(bench)
+  print(brep["table"])
+  rep["benchmark"] = {"report": str(bench / "report.json"), "n_plants": brep["n_plants"],
+                      **{run: round(r["yield"]["mean"], 2)
+                         for run, r in brep["summary"].items()}}
   return rep
 
 
@@ -173,7 +186,8 @@ def main(argv=None) -> int:
       summary["harvest"] = {"seconds": round(time.perf_counter() - t0, 1),
                             "report": str(out / "harvest" / "report.json"),
                             **{run: f"{r['picked']}/{r['ripe']} picked"
-                               for run, r in rep["table"].items()}}
+                               for run, r in rep["table"].items()},
+                            "benchmark_mean_yield": rep.get("benchmark")}
 
   summary["seconds"] = round(time.perf_counter() - t_start, 1)
   (out / "main_job.json").write_text(json.dumps(summary, indent=2))

@@ -12,21 +12,6 @@ from jaxpick.pipeline import _harvest
 N_BERRIES = 4
 
 
-@pytest.fixture(scope="module")
-def demos():
-  try:
-    sim.menagerie_path()
-  except sim.ModelNotFoundError as e:
-    pytest.skip(f"menagerie Panda not available: {e}")
-  return sim.make_demos(key=jax.random.key(0), n_per_target=4, n_berries=N_BERRIES, t_min=60,
-                        t_max=90)
-
-
-@pytest.fixture(scope="module")
-def library(demos):
-  return pipeline.fit_library(demos)
-
-
 def _two_on_a_ray(gap=0.06):
   """Two berries on one line of sight from the home camera, the second behind the first."""
   cam = np.asarray(sim.camera_pose(jnp.asarray(sim.HOME_Q, jnp.float32)), np.float64)
