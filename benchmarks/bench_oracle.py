@@ -56,6 +56,9 @@ def candidate_batch(plant_sim, library, n_cand: int, n_samp: int, num_steps: int
     full = np.concatenate([full] * (n_samp // len(full) + 1))[:n_samp]
     rows.append(full)
     owner.extend([b] * n_samp)
+  if not rows:
+    raise SystemExit(f"bench_oracle: no feasible reach to any of {n_cand} candidates with "
+                     f"{num_steps} reach steps (too fast for the velocity limits?)")
   return np.concatenate(rows), np.array(owner), cfg
 
 
@@ -67,12 +70,12 @@ def main(argv=None):
                   help="reach control steps (+ 30 approach + 5 hold = T; default T = 200)")
   ap.add_argument("--plant", type=int, default=5, help="make_plant seed")
   ap.add_argument("--reps", type=int, default=3)
-  ap.add_argument("--quick", action="store_true", help="CPU size: 2 x 2 x 60 steps")
+  ap.add_argument("--quick", action="store_true", help="CPU size: 2 x 2 x 125 steps")
   ap.add_argument("--no-c", action="store_true", help="skip MuJoCo C")
   ap.add_argument("--out", default=None)
   a = ap.parse_args(argv)
   if a.quick:
-    a.candidates, a.samples, a.reach_steps, a.reps = 2, 2, 25, 1
+    a.candidates, a.samples, a.reach_steps, a.reps = 2, 2, 90, 1
   from jaxpick.pipeline.report import load_or_make_demos
   t0 = time.perf_counter()
   demos, where = load_or_make_demos()

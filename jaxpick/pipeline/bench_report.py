@@ -152,6 +152,10 @@ def benchmark_report(out_dir, *, plots: bool = True) -> dict:
     best = max((run for run in per_plant if run != "oracle"),
                key=lambda r: summ[r]["yield"]["mean"])
     rep["oracle_gap"] = {"best_scheduler": best, **rep["oracle_vs"][best]}
+  rep["pick_one_vs_pick_all"] = {
+      run.split("/")[0]: paired_difference(per_plant, run, run.replace("pick_one", "pick_all"))
+      for run in per_plant if run.endswith("/pick_one")
+      and run.replace("pick_one", "pick_all") in per_plant}
   metas = sorted(out.glob("meta_*.json"))
   if metas:
     rep["meta"] = json.loads(metas[0].read_text())
@@ -171,11 +175,11 @@ def format_table(rep: dict) -> str:
   """Markdown: per run the mean [95 % CI] of each metric, and the paired yield and damage
   differences against min-max of the same mode (``*``: the CI excludes 0)."""
   s = rep["summary"]
-  head = ("| run | yield | ripe damaged | unripe damaged | lost | attempts | sim s | wall s | "
+  head = ("| run | yield | of ripe | ripe damaged | unripe damaged | lost | attempts | sim s | wall s | "
           "yield - min-max | ripe dmg - min-max |")
   lines = [f"{rep['n_plants']} plants, {rep['ripe_total']} ripe and {rep['unripe_total']} "
            "unripe berries; per plant: mean [95 % CI]", "", head,
-           "|" + "---|" * 10]
+           "|" + "---|" * 11]
   order = sorted(s, key=lambda r: (r == "oracle", r.split("/")[-1], r))
   for run in order:
     row = s[run]
@@ -184,7 +188,9 @@ def format_table(rep: dict) -> str:
         _ci(d["yield"]) + (" *" if d["yield"]["significant"] else "") if d else "")
     dd = "" if not d else _ci(d["ripe_damaged"]) + (" *" if d["ripe_damaged"]["significant"]
                                                       else "")
-    lines.append(f"| {run} | {_ci(row['yield'])} | {_ci(row['ripe_damaged'])} | "
+    frac = row["yield"]["mean"] * row["n"] / max(rep["ripe_total"], 1)
+    lines.append(f"| {run} | {_ci(row['yield'])} | {100 * frac:.1f} % | "
+                 f"{_ci(row['ripe_damaged'])} | "
                  f"{_ci(row['unripe_damaged'])} | {_ci(row['lost'])} | "
                  f"{_ci(row['attempts'])} | {row['sim_seconds']['mean']:.1f} | "
                  f"{row['wall_seconds']['mean']:.2f} | {dy} | {dd} |")
@@ -197,6 +203,9 @@ def format_table(rep: dict) -> str:
         v = rep["oracle_vs"][run]
         lines.append(f"Oracle - {run}: yield {_ci(v)} per plant"
                      + (" (significant)" if v["significant"] else ""))
+  for name, v in rep.get("pick_one_vs_pick_all", {}).items():
+    lines.append(f"{name}: Pick-One - Pick-All yield {_ci(v)} per plant"
+                 + (" (significant)" if v["significant"] else ""))
   return "\n".join(lines)
 
 
