@@ -175,8 +175,8 @@ def format_table(rep: dict) -> str:
   """Markdown: per run the mean [95 % CI] of each metric, and the paired yield and damage
   differences against min-max of the same mode (``*``: the CI excludes 0)."""
   s = rep["summary"]
-  head = ("| run | yield | of ripe | ripe damaged | unripe damaged | lost | attempts | sim s | wall s | "
-          "yield - min-max | ripe dmg - min-max |")
+  head = ("| run | yield | of ripe | ripe damaged | unripe damaged | lost | attempts | sim s | "
+          "wall s | yield - min-max | ripe dmg - min-max |")
   lines = [f"{rep['n_plants']} plants, {rep['ripe_total']} ripe and {rep['unripe_total']} "
            "unripe berries; per plant: mean [95 % CI]", "", head,
            "|" + "---|" * 11]

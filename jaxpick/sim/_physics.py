@@ -438,7 +438,8 @@ def execute(sim: PlantSim, state: PlantState, trajectories, *, backend: str = "m
 
 def make_mjx_executor(sim: PlantSim):
   """The batched MJX executor of a plant: ``(traj (N, T, 7), qpos_spring (nq,), geom_pos
-  (ngeom, 3), site_pos (nsite, 3), rest (npq,)) -> (q_arm, force, plant_q_max, plant_q_min, q_final)``, one jit
+  (ngeom, 3), site_pos (nsite, 3), rest (npq,)) -> (q_arm, force, plant_q_max, plant_q_min,
+  q_final)``, one jit
   (fusion pass off on CPU, ``NOTES.md``); the plant's state is a traced argument, so it
   compiles once per plant and trajectory shape."""
   mjx = _rollout.import_mjx()

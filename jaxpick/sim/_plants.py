@@ -4,7 +4,8 @@ Measured on the 870 scenes of ``strawberry_scheduling`` (train + val, ``jaxpick.
 scenes with >= 2 ripe berries): ripe berries per cluster 2-17 (median 3, mean 3.7), unripe
 0-24 (median 5, mean 6.3); of the ripe berries 27.8 % occluded, 6.8 % occluding, 2.7 % both,
 62.8 % neither; the nearest neighbour of a berry (box centres, image plane) lies a median 1.05
-ripe-box sizes away (quartiles 0.74 and 1.63; :func:`scene_statistics`). The histograms below are those counts; the test
+ripe-box sizes away (quartiles 0.74 and 1.63; :func:`scene_statistics`). The histograms below
+are those counts; the test
 ``tests/sim/test_plants.py`` recomputes them from the data when it is present.
 
 The generator draws the ripe and unripe counts from those histograms (capped at
