@@ -162,9 +162,16 @@ def harvest_physical(plant_sim: sim.PlantSim, library: ProMPLibrary, scheduler, 
   """Harvests one physical plant with a scheduler (``mode`` ``"pick_one"`` / ``"pick_all"``)
   or the oracle (``scheduler="oracle"``). See the module docstring.
 
+  With ``cfg.backend="mjx"`` the reaches run in MJX through ``mjx_fn``
+  (:func:`jaxpick.sim.make_mjx_executor` of this plant, built here when None; it compiles per
+  batch shape, so the oracle's shrinking batches compile again). MuJoCo C is the default and
+  far faster on CPU (``docs/pipeline.md``).
+
   Raises:
     ValueError: unknown mode, or a scheduler returning indices that are not ripe detections.
   """
+  if cfg.backend == "mjx" and mjx_fn is None:  # one executor per harvest, not per reach
+    mjx_fn = sim.make_mjx_executor(plant_sim)
   if scheduler == "oracle":
     return _harvest_oracle(plant_sim, library, key=key, cfg=cfg, mjx_fn=mjx_fn)
   if mode not in ("pick_one", "pick_all"):
