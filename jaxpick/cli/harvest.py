@@ -5,8 +5,16 @@ Usage (``jaxpick-harvest`` or ``python scripts/harvest.py``):
       [--schedulers min_max easiness] [--gat runs/gat] [--modes pick_one pick_all]
       [--demos runs/demos/demos.npz] [--samples 16] [--pixel-noise 2] [--depth-noise 0.005]
       [--view look_at|home] [--backend auto|mjx|mujoco] [--dense]
+  jaxpick-harvest --benchmark [--out runs/benchmark] [--plants 100]
+      [--shard I N] [--report-only] [--gat runs/gat] [--schedulers ...] [--bruise-force 1.5]
+      [--dense] [--no-oracle]
 
-Writes ``<out>/report.json`` and one picture per scheduler and mode (the first cluster); prints
+``--benchmark``: the physical harvest benchmark (``jaxpick.pipeline.bench_report``): every
+scheduler (random, min-max, easiness and the GAT when a checkpoint is given or ``runs/gat``
+exists) in both modes plus the oracle, on the benchmark plants (``jaxpick.sim.make_plant``,
+seeds 0..plants-1); writes ``<out>/plants_*.jsonl``, ``report.json``, ``table.md``, plots.
+
+Otherwise writes ``<out>/report.json`` and one picture per scheduler and mode (the first cluster); prints
 a table. The work is done by :func:`jaxpick.pipeline.report.harvest_report`.
 """
 
@@ -39,6 +47,19 @@ def parser():
   ap.add_argument("--seed", type=nonnegative_int, default=0, help="root seed")
   ap.add_argument("--dense", action="store_true",
                   help="denser, deeper plants whose berries hide each other (report.DENSE)")
+  ap.add_argument("--benchmark", action="store_true", help="the physical harvest benchmark")
+  ap.add_argument("--plants", type=positive_int, default=None,
+                  help="benchmark plants (seeds 0..N-1; default 100)")
+  ap.add_argument("--shard", type=nonnegative_int, nargs=2, default=[0, 1], metavar=("I", "N"),
+                  help="benchmark: run plants I, I+N, ... (several processes at once)")
+  ap.add_argument("--report-only", action="store_true",
+                  help="benchmark: only summarise the plants already in --out")
+  ap.add_argument("--bruise-force", type=nonnegative_float, default=None,
+                  help="benchmark: contact force (N) above which a berry is damaged "
+                       "(default: jaxpick.sim.PickModel's)")
+  ap.add_argument("--no-oracle", action="store_true", help="benchmark: leave the oracle out")
+  ap.add_argument("--plant-set", action="append", default=[], metavar="FIELD=VALUE",
+                  help="benchmark: override a jaxpick.sim.PlantConfig field (repeatable)")
   return ap
 
 
@@ -46,6 +67,8 @@ def run(argv=None) -> dict:
   from jaxpick.pipeline.report import DENSE, HEURISTICS, format_harvest_report, harvest_report
   ap = parser()
   a = ap.parse_args(argv)
+  if a.benchmark:
+    return _benchmark(a, ap)
   from jaxpick.sim._scene import N_CLUSTERS
   off = [c for c in a.clusters if not 0 <= c < N_CLUSTERS]
   if off:
@@ -63,6 +86,56 @@ def run(argv=None) -> dict:
                        backend=a.backend, view=a.view, plant_kwargs=DENSE if a.dense else None)
   print(format_harvest_report(rep))
   print(f"report: {a.out}/report.json")
+  return rep
+
+
+def _plant_config(a, ap, base):
+  import dataclasses
+  over = {}
+  fields = {f.name: f for f in dataclasses.fields(base)}
+  for item in a.plant_set:
+    k, _, v = item.partition("=")
+    if k not in fields or k in ("params", "peduncle"):
+      ap.error(f"--plant-set: unknown or non-scalar PlantConfig field {k!r}")
+    try:
+      over[k] = type(getattr(base, k))(v)
+    except ValueError:
+      ap.error(f"--plant-set: {k}={v!r}: expected a {type(getattr(base, k)).__name__}")
+  return dataclasses.replace(base, **over)
+
+
+def _benchmark(a, ap):
+  import dataclasses
+
+  from jaxpick import sim
+  from jaxpick.pipeline.bench_report import (DEFAULT_PLANTS, DENSE_PLANTS, SCHEDULERS,
+                                             benchmark_report, run_benchmark)
+  from jaxpick.pipeline import BenchmarkConfig
+  from jaxpick.pipeline.report import HEURISTICS
+  if a.shard[1] < 1 or not 0 <= a.shard[0] < a.shard[1]:
+    ap.error(f"--shard: expected I N with 0 <= I < N, got {a.shard}")
+  out = a.out if a.out != "runs/harvest" else "runs/benchmark"
+  schedulers = SCHEDULERS if a.schedulers == list(HEURISTICS) else a.schedulers
+  bad = set(schedulers) - set(SCHEDULERS)
+  if bad:
+    ap.error(f"--schedulers: unknown {sorted(bad)}; choose from {SCHEDULERS}")
+  gat = a.gat
+  if gat is None and pathlib.Path("runs/gat").is_dir():
+    gat = "runs/gat"
+  if gat is not None and not pathlib.Path(gat).is_dir():
+    ap.error(f"--gat: {gat} is not a folder (a jaxpick-train work dir)")
+  cfg = BenchmarkConfig(pixel_noise=a.pixel_noise, depth_noise=a.depth_noise)
+  if a.bruise_force is not None:
+    cfg = dataclasses.replace(cfg, pick=dataclasses.replace(sim.PickModel(),
+                                                            bruise_force=a.bruise_force))
+  if not a.report_only:
+    run_benchmark(out, plants=range(a.plants or DEFAULT_PLANTS), shard=tuple(a.shard),
+                  schedulers=schedulers, modes=a.modes, oracle=not a.no_oracle,
+                  gat_checkpoint=gat, demos=a.demos, cfg=cfg, seed=a.seed,
+                  plant_config=_plant_config(a, ap, DENSE_PLANTS if a.dense else sim.PlantConfig()))
+  rep = benchmark_report(out)
+  print(rep["table"])
+  print(f"report: {out}/report.json")
   return rep
 
 

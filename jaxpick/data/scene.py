@@ -59,6 +59,9 @@ class Scene:
     image_path: where the pixels are, if known.
     image_id: the id in the source file, if any.
     ann_ids: (n,) int annotation ids in the source file (-1 for berries without one).
+    depth: (n,) float64 distance of each berry's centre from the camera along its axis, m,
+      where a depth camera measured it (the simulated observations of
+      :func:`jaxpick.pipeline.observe`); None for the annotated images.
   """
   file_name: str
   width: int
@@ -70,6 +73,7 @@ class Scene:
   image_path: str | None = None
   image_id: int | None = None
   ann_ids: np.ndarray | None = None
+  depth: np.ndarray | None = None
 
   def __post_init__(self):
     where = f"scene {self.file_name!r}"
@@ -119,6 +123,9 @@ class Scene:
     ids = (np.full(n, -1, np.int64) if self.ann_ids is None
            else _integers(self.ann_ids, where, "ann_ids"))
     object.__setattr__(self, "ann_ids", _shaped(ids, n, where, "ann_ids"))
+    if self.depth is not None:
+      depth = np.asarray(self.depth, np.float64)
+      object.__setattr__(self, "depth", _shaped(depth, n, where, "depth"))
 
   @property
   def n(self) -> int:
@@ -139,7 +146,8 @@ class Scene:
     perm = np.asarray(perm)
     return dataclasses.replace(
         self, boxes=self.boxes[perm], ripe=self.ripe[perm], occlusion=self.occlusion[perm],
-        order=self.order[perm], ann_ids=self.ann_ids[perm])
+        order=self.order[perm], ann_ids=self.ann_ids[perm],
+        depth=None if self.depth is None else self.depth[perm])
 
   def subset(self, keep) -> "Scene":
     """Returns the scene restricted to berries where ``keep`` (bool mask or indices)."""

@@ -429,7 +429,7 @@ def plan_pick(det: Detections, surface_depths, intr: Intrinsics, hand_T_cam, q_c
                                key=jax.random.fold_in(key, rank), plant=plant,
                                num_samples=num_samples, num_steps=num_steps, standoff=standoff,
                                thresholds=thresholds, backend=backend)
-    cands = np.asarray(plan.candidates, np.float64)
+    cands = np.asarray(plan.trajectories, np.float64)
     if plan.ik_residual > 5e-3:
       for c in range(len(cands)):
         rejected.append(Rejection(i, c, (f"goal out of reach: IK residual "
