@@ -69,7 +69,7 @@ def run(argv=None) -> dict:
   a = ap.parse_args(argv)
   if a.benchmark:
     return _benchmark(a, ap)
-  from jaxpick.sim._scene import N_CLUSTERS
+  from jaxpick.sim import N_CLUSTERS
   off = [c for c in a.clusters if not 0 <= c < N_CLUSTERS]
   if off:
     ap.error(f"--clusters: {off} out of range; the simulated plants are 0..{N_CLUSTERS - 1}")

@@ -24,9 +24,9 @@ from jaxpick.data.scene import Scene
 from jaxpick.pipeline._observe import Observation, _fk, observe, view_configuration
 from jaxpick.pipeline._reach import (DEFAULT_STEPS, ProMPLibrary, ReachPlan, plan_reach,
                                      pregrasp_goal)
-from jaxpick.sim import _model, _validate
-from jaxpick.sim._camera import CameraParams, box_to_target
-from jaxpick.sim._scene import PlantScene
+from jaxpick.sim import HOME_Q, Thresholds
+from jaxpick.sim import CameraParams, box_to_target
+from jaxpick.sim import PlantScene
 
 Scheduler = Callable[[Scene], np.ndarray]
 """Maps a scene to an order: indices into ``scene.boxes`` of its ripe berries, first first."""
@@ -167,7 +167,7 @@ def _targets(obs: Observation, plant: PlantScene, camera: CameraParams, det: int
 def harvest(plant: PlantScene, library: ProMPLibrary, scheduler: Scheduler, *, key: jax.Array,
             mode: str = "pick_one", ripe=None, q_home=None, camera: CameraParams = CameraParams(),
             num_samples: int = 16, num_steps: int | None = None, max_picks: int | None = None,
-            thresholds: _validate.Thresholds = _validate.Thresholds(), backend: str = "auto",
+            thresholds: Thresholds = Thresholds(), backend: str = "auto",
             view: str = "look_at", pixel_noise: float = 0.0, depth_noise: float = 0.0,
             progress: Callable[[PickRecord], None] | None = None) -> HarvestResult:
   """Harvests the ripe berries of a simulated plant.
@@ -217,7 +217,7 @@ def harvest(plant: PlantScene, library: ProMPLibrary, scheduler: Scheduler, *, k
   limit = int(ripe.sum()) if max_picks is None else int(max_picks)
   picks, trajs = [], []
 
-  home = np.asarray(_model.HOME_Q if q_home is None else q_home, np.float64)
+  home = np.asarray(HOME_Q if q_home is None else q_home, np.float64)
 
   def look():
     if view == "home":

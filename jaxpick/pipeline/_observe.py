@@ -19,10 +19,9 @@ import numpy as np
 from jaxpick.data.synthetic import _berry_cover
 from jaxpick.data.scene import (NEITHER, OCCLUDED, OCCLUDED_OCCLUDING, OCCLUDING,
                                 UNKNOWN_OCCLUSION, Scene)
-from jaxpick.sim import _kinematics as K
-from jaxpick.sim import _model
-from jaxpick.sim._camera import CameraParams, camera_pose, project
-from jaxpick.sim._scene import PlantScene
+from jaxpick.sim import HOME_Q, forward_kinematics, goal_configuration
+from jaxpick.sim import CameraParams, camera_pose, project
+from jaxpick.sim import PlantScene
 
 LEAF_OCCLUSION = 0.09  # as jaxpick.data.synthetic.SyntheticConfig
 BERRY_OCCLUSION = 0.45
@@ -32,7 +31,7 @@ _GRID = (np.arange(6) + 0.5) / 6  # 6 x 6 points per box for the leaf coverage
 # which dominated a Pick-One round on a GPU.
 _camera_pose = jax.jit(camera_pose, static_argnums=1)
 _project = jax.jit(project, static_argnums=2)
-_fk = jax.jit(K.forward_kinematics)
+_fk = jax.jit(forward_kinematics)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -69,13 +68,13 @@ def view_configuration(points, q_home=None) -> np.ndarray:
   Returns:
     (7,) joint angles inside the joint limits.
   """
-  q_home = np.asarray(_model.HOME_Q if q_home is None else q_home, np.float32)
+  q_home = np.asarray(HOME_Q if q_home is None else q_home, np.float32)
   centre = np.asarray(points, np.float64).reshape(-1, 3).mean(0)
   eye = np.asarray(_fk(jnp.asarray(q_home)), np.float64)
   axis = centre - eye
   if np.linalg.norm(axis) < 1e-6:
     raise ValueError("view_configuration: the point to look at is at the camera")
-  q, _ = K.goal_configuration(eye[None], q_home[None], (axis / np.linalg.norm(axis))[None])
+  q, _ = goal_configuration(eye[None], q_home[None], (axis / np.linalg.norm(axis))[None])
   return np.asarray(q[0], np.float64)
 
 

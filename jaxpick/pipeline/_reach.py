@@ -19,14 +19,14 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxpick import promp
-from jaxpick.promp import _io
 from jaxpick.promp.report import DEFAULT_COND_NOISE, START_MARGIN, group_demos
-from jaxpick.sim import _demos, _kinematics as K, _validate
-from jaxpick.sim._scene import PlantScene
+from jaxpick.sim import (Thresholds, approach_direction, goal_configuration, min_jerk,
+                         validate)
+from jaxpick.sim import PlantScene
 
 DEFAULT_STANDOFF = 0.07  # m: pre-grasp distance in front of the berry (the demos use 6-8 cm)
 DEFAULT_STEPS = 200      # control steps at 30 Hz (6.7 s)
-_approach = jax.jit(_demos.approach_direction)
+_approach = jax.jit(approach_direction)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -184,7 +184,7 @@ def pregrasp_goal(berry, standoff: float = DEFAULT_STANDOFF) -> tuple[np.ndarray
 def plan_reach(library: ProMPLibrary, berry, *, q_start, key: jax.Array,
                plant: PlantScene | None = None, removed=None, num_samples: int = 16,
                num_steps: int = DEFAULT_STEPS, standoff: float = DEFAULT_STANDOFF,
-               thresholds: _validate.Thresholds = _validate.Thresholds(),
+               thresholds: Thresholds = Thresholds(),
                backend: str = "auto") -> ReachPlan:
   """Plans a validated reach from ``q_start`` to the pre-grasp pose of ``berry``.
 
@@ -206,9 +206,9 @@ def plan_reach(library: ProMPLibrary, berry, *, q_start, key: jax.Array,
   """
   goal, a = pregrasp_goal(berry, standoff)
   g = library.nearest(goal)
-  q_goal, resid = K.goal_configuration(goal[None], library.q_end[g][None], a[None])
+  q_goal, resid = goal_configuration(goal[None], library.q_end[g][None], a[None])
   q_goal = np.asarray(q_goal[0], np.float64)
-  lo, hi = _io.PANDA_Q_MIN + START_MARGIN, _io.PANDA_Q_MAX - START_MARGIN
+  lo, hi = promp.PANDA_Q_MIN + START_MARGIN, promp.PANDA_Q_MAX - START_MARGIN
   q_start = np.clip(np.asarray(q_start, np.float64), lo, hi)
   # Condition the start on the demonstrations' own start (clipped inside the limits), then
   # move it to q_start with an offset that fades out with minimum-jerk timing: the
@@ -222,12 +222,12 @@ def plan_reach(library: ProMPLibrary, berry, *, q_start, key: jax.Array,
         library.distribution(g), jnp.asarray(q0), jnp.asarray(q_goal), jnp.asarray(phi),
         num_samples, key=key, noise=DEFAULT_COND_NOISE)
     trajs = np.concatenate([np.asarray(mean_traj)[None], np.asarray(samples)], 0)
-  fade = 1.0 - np.asarray(_demos.min_jerk(jnp.asarray(phase)), np.float64)
+  fade = 1.0 - np.asarray(min_jerk(jnp.asarray(phase)), np.float64)
   trajs = trajs + fade[None, :, None] * (q_start - trajs[:, :1])
   trajs = trajs.astype(np.float32)
   finite = np.isfinite(trajs).all(axis=(1, 2))
   trajs = np.where(finite[:, None, None], trajs, trajs[:1] if finite[0] else q_start[None, None])
-  res = _validate.validate(trajs, np.repeat(goal[None], len(trajs), 0), scene=plant,
+  res = validate(trajs, np.repeat(goal[None], len(trajs), 0), scene=plant,
                            thresholds=thresholds, backend=backend, removed=removed).as_numpy()
   ok = res["success"] & finite
   valid = np.flatnonzero(ok[1:]) + 1

@@ -27,7 +27,8 @@ Public API (see ``docs/sim.md``):
 """
 
 from jaxpick.sim._camera import CameraParams, box_to_target, camera_pose, project
-from jaxpick.sim._demos import check_demos, load_demos, make_demos, min_jerk, save_demos
+from jaxpick.sim._demos import (approach_direction, check_demos, load_demos, make_demos, min_jerk,
+                                save_demos)
 from jaxpick.sim._kinematics import (ee_pose, forward_kinematics, goal_configuration, ik_one,
                                      mat_to_quat, task_space)
 from jaxpick.sim._model import (ACCELERATION_LIMITS, CONTROL_DT, EE_NAME, HOME_Q, JOINT_NAMES,
@@ -40,7 +41,7 @@ from jaxpick.sim._physics import (ExecTrace, PhysPlant, PickModel, PlantParams, 
 from jaxpick.sim._plants import (REAL_OCCLUSION_COUNTS, REAL_RIPE_HIST, REAL_SPACING_QUARTILES,
                                  REAL_UNRIPE_HIST, PlantConfig, make_plant, scene_statistics)
 from jaxpick.sim._rollout import rollout_mujoco
-from jaxpick.sim._scene import PlantScene, make_cluster, scene_xml
+from jaxpick.sim._scene import N_CLUSTERS, PlantScene, make_cluster, scene_xml
 from jaxpick.sim._validate import (Thresholds, ValidationResult, group_success_rate,
                                    kinematic_check, select_best, validate)
 
@@ -58,5 +59,5 @@ __all__ = [
     "ReachOutcome", "execute", "initial_state", "make_mjx_executor", "make_plant_sim",
     "plant_clearance", "plant_scene", "reach_outcome", "rest_geometry", "REAL_OCCLUSION_COUNTS",
     "REAL_RIPE_HIST", "REAL_SPACING_QUARTILES", "REAL_UNRIPE_HIST", "PlantConfig", "make_plant",
-    "scene_statistics",
+    "scene_statistics", "N_CLUSTERS", "approach_direction",
 ]

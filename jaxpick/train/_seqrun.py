@@ -116,7 +116,7 @@ def cross_validate(config: TrainConfig, scenes: Sequence[Scene] | None = None, *
     :func:`jaxpick.schedule.summarize`'s, plus the paired gain of the GAT over that method.
   """
   from jaxpick.data import load_real
-  from jaxpick.data.duplicates import DUPLICATE_PX
+  from jaxpick.data import DUPLICATE_PX
   if scenes is None:
     scenes = load_real("train") + load_real("val")
   scenes = list(scenes)
