@@ -132,25 +132,11 @@ def step_scenes(scenes: Sequence[Scene], n_max: int | None = None, *,
   Raises:
     ValueError: a scene is larger than ``n_max``.
   """
+  from jaxpick.data import pad_scenes
   scenes = list(scenes)
-  largest = max((s.n for s in scenes), default=0)
-  if n_max is None:
-    n_max = max(multiple, -(-largest // multiple) * multiple)
-  if largest > n_max:
-    raise ValueError(f"a scene has {largest} berries, more than n_max={n_max}")
-  s_count = len(scenes)
-  out = StepScenes(np.zeros((s_count, n_max, 4), np.float32), np.zeros((s_count, n_max), bool),
-                   np.full((s_count, n_max), -1, np.int32), np.zeros((s_count, n_max), np.int32),
-                   np.zeros((s_count, n_max), bool), np.zeros((s_count, 2), np.float32))
-  for k, s in enumerate(scenes):
-    n = s.n
-    out.boxes[k, :n] = s.boxes
-    out.ripe[k, :n] = s.ripe
-    out.occlusion[k, :n] = s.occlusion
-    out.order[k, :n] = s.order
-    out.mask[k, :n] = True
-    out.size[k] = (s.width, s.height)
-  return out
+  p = pad_scenes(scenes, n_max, multiple=multiple)
+  size = np.array([(s.width, s.height) for s in scenes], np.float32).reshape(-1, 2)
+  return StepScenes(p.boxes, p.ripe, p.occlusion, p.order, p.mask, size)
 
 
 # ----------------------------------------------------------------------------- features
