@@ -150,6 +150,7 @@ def test_training_decreases_the_loss_and_learns_a_planted_rule():
   assert np.mean(hits) >= 0.9
 
 
+@pytest.mark.slow
 def test_members_train_independently_of_each_other():
   scenes = [_scene(4, seed=k) for k in range(10)]
   c = load_config("tiny_sequential.json")
@@ -212,6 +213,7 @@ def test_run_checkpoint_restore_and_eval_end_to_end(tmp_path, real_small):
   assert (tmp_path / "run" / "metrics.json").exists()
 
 
+@pytest.mark.slow
 def test_cross_validation_keeps_groups_in_folds(real_small):
   from jaxpick.train import cross_validate, format_cv
   train, val = real_small
