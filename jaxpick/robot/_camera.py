@@ -41,23 +41,12 @@ import pathlib
 
 import numpy as np
 
-from jaxpick.data import DatasetError
+from jaxpick.data import DatasetError, read_json
 
 MODELS = ("none", "brown_conrady", "inverse_brown_conrady")
 _REFUSED = ("modified_brown_conrady", "kannala_brandt4", "ftheta")
 HAND_FRAMES = ("panda_hand", "panda_link8", "panda_hand_tcp")
 TCP_OFFSET = 0.1034  # m, panda_hand -> panda_hand_tcp along z (franka_description)
-
-
-def _read_json(path, what: str):
-  path = os.fspath(path)
-  try:
-    with open(path, encoding="utf-8") as f:
-      return json.load(f)
-  except FileNotFoundError as e:
-    raise DatasetError(f"{path}: {what} file not found") from e
-  except (json.JSONDecodeError, UnicodeDecodeError) as e:
-    raise DatasetError(f"{path}: malformed JSON in the {what} file: {e}") from e
 
 
 def _number(d: dict, key: str, where: str, *, positive: bool = False) -> float:
@@ -118,7 +107,7 @@ def load_intrinsics(path) -> Intrinsics:
       not five coefficients.
   """
   path = os.fspath(path)
-  data = _read_json(path, "camera intrinsics")
+  data = read_json(path, "camera intrinsics")
   if isinstance(data, dict):
     for k in ("color", "intrinsics"):
       if isinstance(data.get(k), dict):
@@ -265,7 +254,7 @@ def load_hand_eye(path) -> np.ndarray:
       unknown ``parent_frame``.
   """
   path = os.fspath(path)
-  d = _read_json(path, "hand-eye transform")
+  d = read_json(path, "hand-eye transform")
   if not isinstance(d, dict):
     raise DatasetError(f"{path}: expected a JSON object with 'hand_T_cam'")
   if "hand_T_cam" in d:
@@ -419,7 +408,7 @@ def load_depth_list(path, n: int) -> np.ndarray:
   A ``{"depths": [...]}`` object is read too.
   """
   path = os.fspath(path)
-  d = _read_json(path, "depth list")
+  d = read_json(path, "depth list")
   if isinstance(d, dict):
     if "depths" not in d:
       raise DatasetError(f"{path}: expected a list of depths or {{'depths': [...]}}")
@@ -468,7 +457,7 @@ def load_pose_pairs(path) -> tuple[np.ndarray, np.ndarray]:
     DatasetError: naming the file and the pose.
   """
   path = os.fspath(path)
-  data = _read_json(path, "calibration poses")
+  data = read_json(path, "calibration poses")
   if isinstance(data, dict):
     data = data.get("poses")
   if not isinstance(data, list) or not data:

@@ -26,7 +26,7 @@ import numpy as np
 
 from jaxpick.data import OCCLUSION_NAMES, UNKNOWN_OCCLUSION, DatasetError, Scene, load_via
 from jaxpick.data import NEITHER, OCCLUDED, OCCLUDED_OCCLUDING, OCCLUDING
-from jaxpick.robot._camera import _read_json
+from jaxpick.data import read_json
 
 AUTO_OCCLUSION = -2          # "ripe:auto": filled in from boxes and depths
 BERRY_OCCLUSION = 0.45       # the rule of jaxpick.pipeline.observe
@@ -70,7 +70,7 @@ def parse_category_map(spec) -> dict[int, CategoryClass]:
   where = "category map"
   if isinstance(spec, (str, os.PathLike)) and os.path.isfile(os.fspath(spec)):
     where = f"{os.fspath(spec)}: category map"
-    spec = _read_json(spec, "category map")
+    spec = read_json(spec, "category map")
   if isinstance(spec, str):
     items = []
     for part in filter(None, (p.strip() for p in spec.split(","))):
@@ -254,7 +254,7 @@ def load_coco_results(path, *, width: int, height: int, image_id: int | None = N
       message names the file and the detection's position.
   """
   path = os.fspath(path)
-  data = _read_json(path, "COCO results")
+  data = read_json(path, "COCO results")
   cmap_spec = categories
   if isinstance(data, dict):
     if "annotations" not in data:

@@ -95,8 +95,8 @@ def parse_joints(text: str) -> np.ndarray:
 
 
 def _detections_format(path: str) -> str:
-  from jaxpick.robot._camera import _read_json
-  d = _read_json(path, "detections")
+  from jaxpick.data import read_json
+  d = read_json(path, "detections")
   if isinstance(d, list) or (isinstance(d, dict) and "annotations" in d):
     return "coco"
   return "via"
