@@ -178,8 +178,8 @@ def evaluate_sequential(config: TrainConfig, params, scenes: Sequence[Scene],
   twin = has_twin(scenes, list(train_scenes))
   clean = [i for i in range(len(scenes)) if not twin[i]]
   return {"all": _method_table(preds, scenes, "gat"),
-          "clean": _method_table({k: [v[i] for i in clean] for k, v in preds.items()},
-                                 [scenes[i] for i in clean], "gat"),
+          "clean": (_method_table({k: [v[i] for i in clean] for k, v in preds.items()},
+                                  [scenes[i] for i in clean], "gat") if clean else {}),
           "n_scenes": len(scenes), "n_clean": len(clean),
           "ranks": preds["gat"]}
 
@@ -309,9 +309,13 @@ def format_split(report: dict[str, Any]) -> str:
   """The all / clean tables of :func:`evaluate_sequential` as text."""
   lines = [f"all {report['n_scenes']} scenes, mean +- se over scenes"]
   lines += _table_lines(report["all"])
-  lines += ["", f"clean: the {report['n_clean']} scenes with no near-duplicate in the "
-            "training scenes"]
-  lines += _table_lines(report["clean"])
+  if report["n_clean"] == 0:
+    lines += ["", "clean: none: every scene has a near-duplicate among the training scenes "
+              "(were they trained on?)"]
+  else:
+    lines += ["", f"clean: the {report['n_clean']} scenes with no near-duplicate in the "
+              "training scenes"]
+    lines += _table_lines(report["clean"])
   return "\n".join(lines)
 
 

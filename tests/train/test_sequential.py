@@ -211,6 +211,14 @@ def test_run_checkpoint_restore_and_eval_end_to_end(tmp_path, real_small):
   rep2 = train_sequential_run(c, tmp_path / "run", train_scenes=train, val_scenes=val)
   assert rep2["val"]["all"]["gat"] == rep["val"]["all"]["gat"]
   assert (tmp_path / "run" / "metrics.json").exists()
+  # jaxpick-eval on the run: the same all / clean figures, written to metrics.json.
+  import json
+  from jaxpick.data import save_coco
+  save_coco(val, tmp_path / "val.json")
+  out = evaluate.run(["--checkpoint", str(tmp_path / "run"), "--data", str(tmp_path / "val.json"),
+                      "--out", str(tmp_path / "eval")])
+  written = json.loads((tmp_path / "eval" / "metrics.json").read_text())
+  assert written["n_scenes"] == 16 and out["all"]["gat"]["n_scenes"] == 16
 
 
 @pytest.mark.slow
