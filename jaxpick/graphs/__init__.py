@@ -5,7 +5,7 @@ from jaxpick.graphs._batch import (Budget, batches, budget_for, edge_mask, graph
 from jaxpick.graphs._patches import (DESCRIPTOR_DIM, box_crops, colour_descriptor,
                                      scene_patches)
 from jaxpick.graphs._sequential import (DEFAULT_STEP_FEATURES, EDGE_FEATURES, STEP_FEATURES,
-                                        StepConfig, StepScenes, dense_edges, dense_step_graph,
+                                        StepConfig, batched_step_features, StepScenes, dense_edges, dense_step_graph,
                                         edge_features, max_slots, step_features, step_scenes,
                                         step_state, teacher_forcing_graphs, teacher_states)
 from jaxpick.graphs._build import (BIGI_DISTANCE_SCALE, NODE_FEATURES, TOPOLOGIES, GraphConfig,
@@ -15,6 +15,7 @@ from jaxpick.graphs._build import (BIGI_DISTANCE_SCALE, NODE_FEATURES, TOPOLOGIE
 
 __all__ = [
     "DEFAULT_STEP_FEATURES", "EDGE_FEATURES", "STEP_FEATURES", "StepConfig", "StepScenes",
+    "batched_step_features",
     "dense_edges", "dense_step_graph", "edge_features", "max_slots", "step_features",
     "step_scenes", "step_state", "teacher_forcing_graphs", "teacher_states",
     "BIGI_DISTANCE_SCALE", "Budget", "DESCRIPTOR_DIM", "box_crops", "colour_descriptor",

@@ -25,6 +25,7 @@ and no tie-break uses a slot index (ties of ranks share the mean rank).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections.abc import Sequence
 from typing import NamedTuple
@@ -313,16 +314,24 @@ def teacher_states(order_row: np.ndarray, mask_row: np.ndarray, ripe_row: np.nda
   return out
 
 
-def _make_batch_fn(config: StepConfig):
+@functools.lru_cache(maxsize=None)
+def batched_step_features(config: StepConfig):
+  """``jit(vmap(step_features))`` for one config (cached: one compilation per config and
+  shape): ``(boxes, ripe, occlusion, mask, size, picked, last)`` with a leading batch axis
+  -> ``(x, in_graph, pickable)``."""
   def one(boxes, ripe, occ, mask, size, picked, last):
-    x, keep, pick = step_features(boxes, ripe, occ, mask, size, picked, last, config=config)
-    s, r = dense_edges(boxes.shape[0])
-    e = edge_features(boxes, size, s, r, config=config)
-    return x, keep, pick, e
+    return step_features(boxes, ripe, occ, mask, size, picked, last, config=config)
   return jax.jit(jax.vmap(one))
 
 
-_BATCH_FNS: dict = {}
+@functools.lru_cache(maxsize=None)
+def _batched_dense_edges(config: StepConfig):
+  """``jit(vmap)`` of the edge features of every ordered slot pair of a scene (they do not
+  depend on the step, so they are computed once per scene)."""
+  def one(boxes, size):
+    s, r = dense_edges(boxes.shape[0])
+    return edge_features(boxes, size, s, r, config=config)
+  return jax.jit(jax.vmap(one))
 
 
 def teacher_forcing_graphs(scenes: Sequence[Scene] | StepScenes, config: StepConfig = StepConfig()
@@ -331,9 +340,10 @@ def teacher_forcing_graphs(scenes: Sequence[Scene] | StepScenes, config: StepCon
 
   Step ``t`` of a scene is the scene minus the human's first ``t`` picks (``t = 0`` is the
   whole scene); its target (``nodes["order"] == 1``) is the human's pick ``t + 1``. Steps
-  with a single pickable berry carry no choice and are left out. Features of all steps are
-  computed in one vmapped call of :func:`step_features`; each graph then keeps only its own
-  nodes and the fully connected edges among them.
+  with a single pickable berry carry no choice and are left out. Node features of all steps
+  are computed in one vmapped call of :func:`step_features` (:func:`batched_step_features`),
+  edge features once per scene (they do not depend on the step); each graph then keeps only
+  its own nodes and the fully connected edges among them.
 
   Returns:
     ``(graphs, scene_index)``: the graphs and, per graph, the index of its scene.
@@ -347,14 +357,12 @@ def teacher_forcing_graphs(scenes: Sequence[Scene] | StepScenes, config: StepCon
   owner = np.asarray(owner, np.int64)
   if not states:
     return [], owner
-  fn = _BATCH_FNS.get(config)
-  if fn is None:
-    fn = _BATCH_FNS[config] = _make_batch_fn(config)
   picked = np.stack([s[0] for s in states])
   last = np.asarray([s[1] for s in states], np.int32)
-  x, keep, pick, e = (np.asarray(a) for a in fn(
+  x, keep, pick = (np.asarray(a) for a in batched_step_features(config)(
       arr.boxes[owner], arr.ripe[owner], arr.occlusion[owner], arr.mask[owner],
       arr.size[owner], picked, last))
+  scene_edges = np.asarray(_batched_dense_edges(config)(arr.boxes, arr.size))
   n = arr.boxes.shape[1]
   s_all, r_all = dense_edges(n)
   graphs = []
@@ -368,7 +376,7 @@ def teacher_forcing_graphs(scenes: Sequence[Scene] | StepScenes, config: StepCon
     graphs.append(jraph.GraphsTuple(
         nodes={"x": x[i, nodes], "mask": np.ones(len(nodes), bool),
                "pickable": pick[i, nodes], "order": order},
-        edges={"e": e[i][em], "mask": np.ones(int(em.sum()), bool)},
+        edges={"e": scene_edges[owner[i]][em], "mask": np.ones(int(em.sum()), bool)},
         senders=local[s_all[em]].astype(np.int32), receivers=local[r_all[em]].astype(np.int32),
         globals=None, n_node=np.array([len(nodes)], np.int32),
         n_edge=np.array([int(em.sum())], np.int32)))

@@ -10,14 +10,13 @@ left after the human's first t picks, features recomputed on that set by
 from __future__ import annotations
 
 import dataclasses
-import functools
 from collections.abc import Sequence
 
-import jax
 import numpy as np
 
 from jaxpick.data import Scene
-from jaxpick.graphs import StepConfig, StepScenes, step_features, step_scenes, teacher_states
+from jaxpick.graphs import (StepConfig, StepScenes, batched_step_features, step_scenes,
+                            teacher_states)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -33,7 +32,7 @@ class RankerConfig:
 
 def lightgbm_available() -> bool:
   try:
-    import lightgbm  # noqa: F401
+    import lightgbm  # noqa: F401  (availability check only)
   except ImportError:
     return False
   return True
@@ -46,13 +45,6 @@ def _lgb():
     raise ImportError("the gradient-boosted ranker needs lightgbm: "
                       "pip install 'jaxpick[baselines]'") from e
   return lightgbm
-
-
-@functools.lru_cache(maxsize=None)
-def _features_fn(config: StepConfig):
-  def one(boxes, ripe, occ, mask, size, picked, last):
-    return step_features(boxes, ripe, occ, mask, size, picked, last, config=config)
-  return jax.jit(jax.vmap(one))
 
 
 def _as_arrays(scenes) -> StepScenes:
@@ -73,7 +65,7 @@ def fit_ranker(scenes: Sequence[Scene] | StepScenes, step_config: StepConfig = S
   if not rows:
     raise ValueError("fit_ranker: no scene has two or more ordered ripe berries")
   k = np.array([r[0] for r in rows])
-  x, _, pick = (np.asarray(a) for a in _features_fn(step_config)(
+  x, _, pick = (np.asarray(a) for a in batched_step_features(step_config)(
       arr.boxes[k], arr.ripe[k], arr.occlusion[k], arr.mask[k], arr.size[k],
       np.stack([r[1] for r in rows]), np.array([r[2] for r in rows], np.int32)))
   feats, labels, sizes = [], [], []
@@ -99,7 +91,7 @@ def ranker_ranks(booster, scenes: Sequence[Scene] | StepScenes,
   picked = np.zeros((s_count, n), bool)
   last = np.full(s_count, -1, np.int32)
   ranks = np.zeros((s_count, n), np.int64)
-  fn = _features_fn(step_config)
+  fn = batched_step_features(step_config)
   for t in range(int((arr.mask & arr.ripe).sum(1).max(initial=0))):
     x, _, pick = (np.asarray(a) for a in fn(arr.boxes, arr.ripe, arr.occlusion, arr.mask,
                                             arr.size, picked, last))

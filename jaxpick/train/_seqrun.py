@@ -22,8 +22,8 @@ import numpy as np
 
 from jaxpick.data import Scene, has_twin, near_duplicate_groups
 from jaxpick.graphs import budget_for, step_scenes, teacher_forcing_graphs
-from jaxpick.schedule import (BASELINES, baseline_ranks, evaluate_ranks, grouped_folds,
-                              paired_difference, scene_scores, summarize)
+from jaxpick.schedule import (BASELINES, baseline_ranks, grouped_folds, paired_difference,
+                              scene_scores, summarize)
 from jaxpick.train._checkpoint import CheckpointError, RunCheckpoints, read_config
 from jaxpick.train._config import TrainConfig, config_from_dict
 from jaxpick.train._ranker import fit_ranker, lightgbm_available, ranker_ranks

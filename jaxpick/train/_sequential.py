@@ -30,8 +30,8 @@ import optax
 
 from jaxpick.data import Scene
 from jaxpick.graphs import (Budget, StepConfig, StepScenes, budget_for, dense_step_graph,
-                            pad_batch, step_scenes, teacher_forcing_graphs)
-from jaxpick.models import GATScheduler, LossConfig, StepGAT, loss_fn
+                            pad_batch, step_scenes)
+from jaxpick.models import LossConfig, StepGAT, loss_fn
 
 LOSS = LossConfig(head="pick")
 
@@ -116,7 +116,7 @@ def _train_epoch(params, opt_state, batches, valid, keys, *, model, tx):
   return jax.vmap(member)(params, opt_state, keys)
 
 
-def train_members(model: GATScheduler, tx_fn, graphs: Sequence[jraph.GraphsTuple], *,
+def train_members(model: StepGAT, tx_fn, graphs: Sequence[jraph.GraphsTuple], *,
                   seeds: Sequence[int], epochs: int, batch_size: int,
                   slack: float | None = 1.25, shuffle_seed: int = 0,
                   budget: Budget | None = None, n_batches: int | None = None,
@@ -240,7 +240,7 @@ def _greedy(params, boxes, ripe, occ, mask, size, *, model, config, steps=None):
   return jax.vmap(scene)(boxes, ripe, occ, mask, size)
 
 
-def decode(params, scenes: Sequence[Scene] | StepScenes, *, model: GATScheduler,
+def decode(params, scenes: Sequence[Scene] | StepScenes, *, model: StepGAT,
            config: StepConfig, width: int = 1, chunk: int = 128) -> list[np.ndarray]:
   """Picking orders of scenes by the sequential model (greedy for ``width=1``, else beam).
 
@@ -278,15 +278,6 @@ def decode(params, scenes: Sequence[Scene] | StepScenes, *, model: GATScheduler,
       ranks, _ = _decode(params, *part, model=model, config=config, width=width, steps=steps)
     out.extend(np.asarray(ranks)[:k])
   return [r[:int(c)].astype(np.int64) for r, c in zip(out, counts)]
-
-
-def step_model(*, hidden: int = 16, heads: int = 4, num_layers: int = 2, dropout: float = 0.1,
-               attention_dropout: float = 0.0, v2: bool = False, self_loops: bool = True,
-               use_edge_features: bool = True) -> StepGAT:
-  """The sequential scheduler's network (:class:`jaxpick.models.StepGAT`)."""
-  return StepGAT(hidden=hidden, heads=heads, num_layers=num_layers, dropout=dropout,
-                 attention_dropout=attention_dropout, v2=v2, self_loops=self_loops,
-                 use_edge_features=use_edge_features)
 
 
 @functools.partial(jax.jit, static_argnames=("model", "config"))

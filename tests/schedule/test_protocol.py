@@ -1,15 +1,13 @@
 """Evaluation protocol: near-duplicate groups, grouped folds, standard errors, rules."""
 
-import dataclasses
-
 import jax
 import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
 from jaxpick.data import Scene, are_twins, has_twin, near_duplicate_groups, twin_pairs
-from jaxpick.schedule import (BASELINES, RULES, baseline_ranks, grouped_folds, rule_order,
-                              rule_ranks, scene_scores, summarize)
+from jaxpick.schedule import (BASELINES, baseline_ranks, grouped_folds, rule_order,
+                              scene_scores, summarize)
 
 
 def _scene(boxes, occ=None, order=None, name="s.png", ripe=None):
