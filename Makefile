@@ -26,10 +26,10 @@ demo: $(STAMP)
 	$(BIN)/python scripts/main_job.py
 
 test: $(STAMP) $(TORCH_STAMP)
-	$(BIN)/python -m pytest -q -n 2
+	$(BIN)/python -m pytest -q -n 2 --dist loadgroup
 
 test-all: $(STAMP) $(TORCH_STAMP)
-	$(BIN)/python -m pytest -q -n 2 -m "not gpu"
+	$(BIN)/python -m pytest -q -n 2 --dist loadgroup -m "not gpu"
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache .hypothesis

@@ -76,7 +76,7 @@ def main(argv=None):
   a = ap.parse_args(argv)
   if a.quick:
     a.candidates, a.samples, a.reach_steps, a.reps = 2, 2, 90, 1
-  from jaxpick.pipeline.report import load_or_make_demos
+  from jaxpick.sim import load_or_make_demos
   t0 = time.perf_counter()
   demos, where = load_or_make_demos()
   library = pipeline.fit_library(demos)

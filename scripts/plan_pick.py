@@ -7,7 +7,7 @@
 See ``docs/robot.md``; ``--help`` lists every option.
 """
 
-from jaxpick.robot.cli import main
+from jaxpick.cli.plan import main
 
 if __name__ == "__main__":
   raise SystemExit(main())

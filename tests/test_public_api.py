@@ -38,7 +38,7 @@ def test_schedule_surface():
                "pairwise_box_distance", "min_distances", "order_metrics_padded", "kendall_tau"):
     assert hasattr(s, name), name
     assert name in s.__all__, name
-  from jaxpick.schedule import report
+  from jaxpick.reports import schedule as report
   assert callable(report.heuristic_report) and callable(report.format_report)
   scene = jaxpick.data.Scene("x.png", 1280, 720, [[0, 0, 10, 10], [500, 0, 10, 10]],
                              [True, True], [3, 3], [1, 2])
@@ -68,7 +68,8 @@ def test_calib_and_robot_surface():
                "parse_category_map", "plan_pick", "PickPlan", "PlanRefused", "controller_check",
                "joint_torques", "load_pose_pairs", "deproject"):
     assert hasattr(r, name) and name in r.__all__, name
-  from jaxpick.robot import cli, report
+  from jaxpick.cli import plan as cli
+  from jaxpick.reports import robot as report
   assert callable(cli.main) and callable(report.write_plan)
   assert list(inspect.signature(r.plan_pick).parameters)[:7] == [
       "det", "surface_depths", "intr", "hand_T_cam", "q_current", "library", "scheduler"]
@@ -81,7 +82,7 @@ def test_console_scripts_point_at_callables():
   meta = tomllib.loads((pathlib.Path(__file__).resolve().parents[1] / "pyproject.toml")
                       .read_text())
   scripts = meta["project"]["scripts"]
-  assert scripts["jaxpick-plan"] == "jaxpick.robot.cli:main"
+  assert scripts["jaxpick-plan"] == "jaxpick.cli.plan:main"
   for target in scripts.values():
     module, fn = target.split(":")
     assert callable(getattr(importlib.import_module(module), fn)), target

@@ -44,7 +44,7 @@ def run(argv=None) -> dict:
   import numpy as np
 
   from jaxpick import pipeline, promp, sim
-  from jaxpick.pipeline.report import load_or_make_demos
+  from jaxpick.sim import load_or_make_demos
   from jaxpick.promp import deep
   out = pathlib.Path(a.out)
   out.mkdir(parents=True, exist_ok=True)

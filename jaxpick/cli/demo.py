@@ -38,7 +38,7 @@ def _banner(text: str) -> None:
 
 
 def run_heuristics(out: pathlib.Path) -> dict:
-  from jaxpick.schedule.report import default_report
+  from jaxpick.reports.schedule import default_report
   return default_report(out / "heuristics")
 
 
@@ -73,7 +73,7 @@ def run_gat(out: pathlib.Path, n_models: int, real: bool) -> dict:
 def run_promp(out: pathlib.Path) -> dict:
   import jax
   from jaxpick import sim
-  from jaxpick.promp.report import format_promp_report, promp_report
+  from jaxpick.reports.promp import format_promp_report, promp_report
   demos_path = out / "demos" / "demos.npz"
   try:
     sim.model_path()
@@ -99,7 +99,7 @@ def run_promp(out: pathlib.Path) -> dict:
 
 def run_harvest(out: pathlib.Path, gat_dir: pathlib.Path | None) -> dict:
   from jaxpick import sim
-  from jaxpick.pipeline.report import format_harvest_report, harvest_report
+  from jaxpick.reports.harvest import format_harvest_report, harvest_report
   try:
     sim.model_path()
   except sim.ModelNotFoundError as e:
@@ -111,7 +111,7 @@ def run_harvest(out: pathlib.Path, gat_dir: pathlib.Path | None) -> dict:
   rep = harvest_report(out / "harvest", demos=demos if demos.exists() else None,
                        schedulers=("min_max",), gat_checkpoint=gat_dir)
   print(format_harvest_report(rep))
-  from jaxpick.pipeline.bench_report import benchmark_report, run_benchmark
+  from jaxpick.reports.benchmark import benchmark_report, run_benchmark
   print("\nphysical harvest benchmark, small version (6 plants; the full one: "
         "jaxpick-harvest --benchmark)", flush=True)
   bench = out / "harvest_benchmark"

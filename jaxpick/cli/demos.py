@@ -44,7 +44,7 @@ def run(argv=None) -> dict:
         f"IK residual max {res.max() * 1e3:.2g} mm (median {np.median(res) * 1e3:.2g} mm), "
         f"{time.perf_counter() - t0:.1f} s")
   if args.figure:
-    from jaxpick.sim.report import plot_cluster
+    from jaxpick.reports.sim import plot_cluster
     plot_cluster(demos, 0, args.figure)
     print(f"wrote {args.figure}")
   return demos

@@ -39,7 +39,9 @@ def run(argv=None) -> dict:
   scenes = load_coco(args.data, args.unripe) if args.format == "coco" else load_via(args.data)
   if read_config(args.checkpoint).get("sequential"):
     return _sequential(args, scenes)
-  out = evaluate_checkpoint(args.checkpoint, scenes, args.out, plots=not args.no_plots)
+  from jaxpick.reports.train import write_evaluation
+  out = evaluate_checkpoint(args.checkpoint, scenes)
+  write_evaluation(out, args.out, plots=not args.no_plots)
   keys = ("first_pick_accuracy", "precision", "recall", "diagonal", "kendall_tau")
   print(json.dumps({k: round(out[k], 4) for k in keys}))
   for name in ("min_max", "easiness", "random_shuffled"):

@@ -9,13 +9,13 @@ Usage (``jaxpick-harvest`` or ``python scripts/harvest.py``):
       [--shard I N] [--report-only] [--gat runs/gat] [--schedulers ...] [--bruise-force 1.5]
       [--dense] [--no-oracle]
 
-``--benchmark``: the physical harvest benchmark (``jaxpick.pipeline.bench_report``): every
+``--benchmark``: the physical harvest benchmark (``jaxpick.reports.benchmark``): every
 scheduler (random, min-max, easiness and the GAT when a checkpoint is given or ``runs/gat``
 exists) in both modes plus the oracle, on the benchmark plants (``jaxpick.sim.make_plant``,
 seeds 0..plants-1); writes ``<out>/plants_*.jsonl``, ``report.json``, ``table.md``, plots.
 
 Otherwise writes ``<out>/report.json`` and one picture per scheduler and mode (the first cluster); prints
-a table. The work is done by :func:`jaxpick.pipeline.report.harvest_report`.
+a table. The work is done by :func:`jaxpick.reports.harvest.harvest_report`.
 """
 
 import pathlib
@@ -25,7 +25,7 @@ from jaxpick.cli._common import (command, make_parser, nonnegative_float, nonneg
 
 
 def parser():
-  from jaxpick.pipeline.report import HEURISTICS
+  from jaxpick.reports.harvest import HEURISTICS
   ap = make_parser("jaxpick-harvest", __doc__)
   ap.add_argument("--out", default="runs/harvest", help="output folder")
   ap.add_argument("--clusters", type=nonnegative_int, nargs="+", default=[0, 1, 2, 3, 4],
@@ -64,7 +64,7 @@ def parser():
 
 
 def run(argv=None) -> dict:
-  from jaxpick.pipeline.report import DENSE, HEURISTICS, format_harvest_report, harvest_report
+  from jaxpick.reports.harvest import DENSE, HEURISTICS, format_harvest_report, harvest_report
   ap = parser()
   a = ap.parse_args(argv)
   if a.benchmark:
@@ -108,10 +108,10 @@ def _benchmark(a, ap):
   import dataclasses
 
   from jaxpick import sim
-  from jaxpick.pipeline.bench_report import (DEFAULT_PLANTS, DENSE_PLANTS, SCHEDULERS,
+  from jaxpick.reports.benchmark import (DEFAULT_PLANTS, DENSE_PLANTS, SCHEDULERS,
                                              benchmark_report, run_benchmark)
   from jaxpick.pipeline import BenchmarkConfig
-  from jaxpick.pipeline.report import HEURISTICS
+  from jaxpick.reports.harvest import HEURISTICS
   if a.shard[1] < 1 or not 0 <= a.shard[0] < a.shard[1]:
     ap.error(f"--shard: expected I N with 0 <= I < N, got {a.shard}")
   out = a.out if a.out != "runs/harvest" else "runs/benchmark"

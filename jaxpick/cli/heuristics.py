@@ -37,7 +37,7 @@ def run(argv=None) -> dict:
     p.error("--unripe needs --data (the bundled split brings its own unripe.json)")
 
   from jaxpick import data
-  from jaxpick.schedule import report
+  from jaxpick.reports import schedule as report
 
   t0 = time.perf_counter()
   if args.data:

@@ -5,7 +5,7 @@ Usage (``jaxpick-promp`` or ``python scripts/eval_promp.py``):
       [--demos runs/demos/demos.npz] [--out runs/promp] [--no-validate]
 
 Writes ``<out>/report.json`` and PNG plots; prints a summary. The work is done by
-:func:`jaxpick.promp.report.promp_report`.
+:func:`jaxpick.reports.promp.promp_report`.
 """
 
 import pathlib
@@ -26,7 +26,7 @@ def parser():
 
 
 def run(argv=None) -> dict:
-  from jaxpick.promp.report import format_promp_report, promp_report
+  from jaxpick.reports.promp import format_promp_report, promp_report
   ap = parser()
   a = ap.parse_args(argv)
   if a.data is not None and not pathlib.Path(a.data).is_dir():

@@ -104,7 +104,12 @@ def run(argv=None) -> dict:
     report = train_ensemble(config, args.workdir, args.ensemble)
   else:
     report = train_and_evaluate(config, args.workdir)
-  report.pop("params", None)
+  if config.plots:
+    from jaxpick.reports.train import add_run_plots
+    wd = pathlib.Path(args.workdir)
+    add_run_plots(report, wd / "report.json", wd / "plots")
+  for k in ("params", "ranks", "scenes", "history"):
+    report.pop(k, None)
   print()
   print(format_report(report))
   print(f"report: {pathlib.Path(args.workdir) / 'report.json'}")

@@ -17,7 +17,7 @@ Public API (see ``docs/pipeline.md``):
   :class:`PhysHarvest`, :class:`PickAttempt`, :class:`BenchmarkConfig`, :func:`plan_pick`,
   :func:`random_scheduler`, statistics :func:`summarize`, :func:`mean_ci`,
   :func:`paired_difference`, :data:`BENCHMARK_METRICS`; files and plots in
-  :mod:`jaxpick.pipeline.bench_report`
+  :mod:`jaxpick.reports.benchmark`
 """
 
 from jaxpick.pipeline._benchmark import METRICS as BENCHMARK_METRICS

@@ -19,7 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxpick import promp
-from jaxpick.promp.report import DEFAULT_COND_NOISE, START_MARGIN, group_demos
+from jaxpick.promp import DEFAULT_COND_NOISE, START_MARGIN, group_demos
 from jaxpick.sim import (Thresholds, approach_direction, goal_configuration, min_jerk,
                          validate)
 from jaxpick.sim import PlantScene

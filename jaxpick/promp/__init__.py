@@ -14,6 +14,7 @@ References:
 from jaxpick.promp._basis import (DEFAULT_NUM_BASIS, DEFAULT_NUM_STEPS, DEFAULT_RIDGE,
                                   DEFAULT_WIDTH, BasisConfig, basis_functions, basis_matrix,
                                   basis_matrix_np, block_basis_matrix, phase_grid)
+from jaxpick.promp._demos import DEFAULT_COND_NOISE, START_MARGIN, group_demos
 from jaxpick.promp._distributions import (DEFAULT_JITTER, LowRankCovariance,
                                           TrajectoryDistribution, WeightDistribution,
                                           block_mask, compress_covariance, condition,
@@ -43,4 +44,5 @@ __all__ = [
     "PANDA_Q_MIN", "PANDA_Q_MAX", "DEFAULT_LIMIT_MARGIN", "CorruptProMPError", "LabProMP",
     "LabProMPSet", "check_entries", "parse_entries", "read_lab_promp", "load_lab_promps",
     "to_lab_entries", "lab_format_from_distribution", "write_lab_promp",
+    "group_demos", "DEFAULT_COND_NOISE", "START_MARGIN",
 ]

@@ -14,9 +14,8 @@ Public API (see ``docs/robot.md``):
   :class:`Rejection`, :func:`controller_check` / :class:`ControllerCheck`,
   :func:`interpolate` (1 kHz), :func:`joint_torques` (inverse dynamics),
   :func:`check_joint_state`, :func:`berry_radius_from_box`, :func:`detected_obstacles`
-- :mod:`jaxpick.robot.report` (files for the controller, the picture) and
-  :mod:`jaxpick.robot.cli` (the ``jaxpick-plan`` command): the reports layer, imported on
-  its own (nothing above imports it)
+- the files for the controller and the picture are written by :mod:`jaxpick.reports.robot`;
+  the ``jaxpick-plan`` command is :mod:`jaxpick.cli.plan`
 """
 
 from jaxpick.robot._camera import (HAND_FRAMES, MODELS, BoxDepth, Intrinsics, box_depths,

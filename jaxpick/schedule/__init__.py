@@ -13,7 +13,8 @@ Public API::
   rule_ranks(boxes, ripe, occlusion, mask, *, rule, size, key), rule_order(scene, rule), RULES
   grouped_folds(groups, k, seed), scene_scores, summarize, evaluate_ranks, paired_difference
   baseline_ranks(scenes, method, seed), BASELINES (rules, min-max +- unripe, easiness, random)
-  report.heuristic_report(scenes, out_dir, *, n_shuffles, seed)  (import jaxpick.schedule.report)
+  heuristic_ranks(scenes, method, *, n_shuffles, seed)  # host lists of scenes, batched
+  (the heuristic report: jaxpick.reports.schedule.heuristic_report)
 """
 
 from jaxpick.schedule.distance import (
@@ -22,7 +23,8 @@ from jaxpick.schedule.distance import (
 from jaxpick.schedule.heuristics import (
     BERRY_SCORE, DEFAULT_DIAG, LEAF_SCORE, easiness_order, easiness_ranks, easiness_scores,
     easiness_scores_padded, min_distances, min_max_order, min_max_ranks, occlusion_scores,
-    order_to_ranks, random_ranks, ranks_to_order, box_uniforms)
+    order_to_ranks, random_ranks, ranks_to_order, box_uniforms, HEURISTIC_METHODS,
+    heuristic_ranks)
 from jaxpick.schedule.rules import RULES, occlusion_class, rule_order, rule_ranks
 from jaxpick.schedule.protocol import (BASELINES, baseline_ranks, evaluate_ranks, grouped_folds,
                                        paired_difference, scene_scores, summarize)
@@ -37,5 +39,5 @@ __all__ = [
     "DEFAULT_DIAG", "LEAF_SCORE", "BERRY_SCORE",
     "RULES", "occlusion_class", "rule_order", "rule_ranks",
     "BASELINES", "baseline_ranks", "evaluate_ranks", "grouped_folds", "paired_difference",
-    "scene_scores", "summarize",
+    "scene_scores", "summarize", "HEURISTIC_METHODS", "heuristic_ranks",
 ]

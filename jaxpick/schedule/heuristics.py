@@ -33,6 +33,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxpick.data.batch import pad_scenes, unpad_ranks
 from jaxpick.data.scene import NEITHER, OCCLUDED, OCCLUDED_OCCLUDING, OCCLUDING, Scene
 from jaxpick.schedule.distance import pairwise_box_distance, pairwise_overlap_fraction
 from jaxpick.types import Array, ArrayLike, PRNGKey
@@ -352,3 +353,69 @@ def order_to_ranks(order: ArrayLike, n: int) -> np.ndarray:
   ranks = np.zeros(n, np.int64)
   ranks[order] = np.arange(1, len(order) + 1)
   return ranks
+
+
+# ----------------------------------------------------------------------------------------
+# Batched over scenes (host lists in, host lists out).
+
+
+HEURISTIC_METHODS = ("min_max", "easiness", "random")
+
+
+def _rank_fn(method: str):
+  if method == "min_max":
+    return lambda b, r, o, m, d, k: min_max_ranks(b, r, o, m, key=k)
+  if method == "easiness":
+    return lambda b, r, o, m, d, k: easiness_ranks(b, r, o, m, diag=d, key=k)
+  return lambda b, r, o, m, d, k: random_ranks(b, r, m, key=k)
+
+
+@functools.lru_cache(maxsize=None)
+def _batched(method: str, keyed: bool):
+  """``jit(vmap(ranks))`` over scenes; cached so that repeated reports compile once per shape."""
+  fn = _rank_fn(method)
+  if not keyed:
+    return jax.jit(jax.vmap(lambda b, r, o, m, d: fn(b, r, o, m, d, None)))
+  return jax.jit(jax.vmap(fn))
+
+
+_SCENE_MULTIPLE = 64  # batches are padded to multiples of 64 scenes and 16 berries, so that
+_BERRY_MULTIPLE = 16  # reports on different scene sets share compiled code
+
+
+def heuristic_ranks(scenes, method: str, *, n_shuffles: int = 0, seed: int = 0):
+  """Ranks of every scene under one method.
+
+  Args:
+    scenes: list of :class:`jaxpick.data.Scene`.
+    method: ``"min_max"``, ``"easiness"`` or ``"random"``.
+    n_shuffles: 0 for the geometric tie-break (not allowed for ``"random"``), else the
+      number of random tie-breaks. Shuffle ``i`` gives scene ``s`` the key
+      ``split(fold_in(key(seed), i), len(scenes))[s]``.
+    seed: root seed of the tie-break keys.
+
+  Returns:
+    ``n_shuffles == 0``: a list of per-scene ``(n_s,)`` rank arrays; else a list (one per
+    shuffle) of such lists.
+  """
+  if method not in HEURISTIC_METHODS:
+    raise ValueError(f"method must be one of {HEURISTIC_METHODS}, got {method!r}")
+  scenes = list(scenes)
+  n = len(scenes)
+  p = pad_scenes(scenes, multiple=_BERRY_MULTIPLE)
+  s_pad = max(_SCENE_MULTIPLE, -(-n // _SCENE_MULTIPLE) * _SCENE_MULTIPLE)
+  args = tuple(np.concatenate([a, np.zeros((s_pad - n,) + a.shape[1:], a.dtype)])
+               for a in (p.boxes, p.ripe, p.occlusion, p.mask, p.diag))
+  if n_shuffles == 0:
+    if method == "random":
+      raise ValueError("the random order needs n_shuffles >= 1")
+    return unpad_ranks(np.asarray(_batched(method, False)(*args))[:n], scenes)
+  root = jax.random.key(seed)
+  fn = _batched(method, True)
+  filler = jax.random.split(jax.random.key(0), s_pad - n)  # keys of the padding scenes
+  out = []
+  for i in range(n_shuffles):
+    keys = jax.random.split(jax.random.fold_in(root, i), n)
+    ranks = np.asarray(fn(*args, jax.numpy.concatenate([keys, filler])))[:n]
+    out.append(unpad_ranks(ranks, scenes))
+  return out

@@ -13,7 +13,7 @@ Public API (see ``docs/sim.md``):
 - scene: :class:`PlantScene`, :func:`make_cluster`, :func:`scene_xml`
 - camera: :class:`CameraParams`, :func:`camera_pose`, :func:`box_to_target`, :func:`project`
 - demonstrations: :func:`make_demos`, :func:`save_demos`, :func:`load_demos`,
-  :func:`check_demos`, :func:`min_jerk`
+  :func:`check_demos`, :func:`load_or_make_demos`, :func:`min_jerk`
 - validation: :func:`validate` (``backend="auto" | "mjx" | "mujoco"``, sharded over all
   devices), :func:`kinematic_check`, :func:`select_best`, :func:`group_success_rate`,
   :class:`Thresholds`,
@@ -27,10 +27,11 @@ Public API (see ``docs/sim.md``):
 """
 
 from jaxpick.sim._camera import CameraParams, box_to_target, camera_pose, project
-from jaxpick.sim._demos import (approach_direction, check_demos, load_demos, make_demos, min_jerk,
-                                save_demos)
-from jaxpick.sim._kinematics import (ee_pose, forward_kinematics, goal_configuration, ik_one,
-                                     mat_to_quat, task_space)
+from jaxpick.sim._demos import (approach_direction, check_demos, load_demos, load_or_make_demos,
+                                make_demos, min_jerk, save_demos)
+from jaxpick.sim._collision import Geometry, geometry_for
+from jaxpick.sim._kinematics import (body_poses, ee_pose, forward_kinematics, goal_configuration,
+                                     ik_one, mat_to_quat, task_space)
 from jaxpick.sim._model import (ACCELERATION_LIMITS, CONTROL_DT, EE_NAME, HOME_Q, JOINT_NAMES,
                                 TORQUE_LIMITS, VELOCITY_LIMITS, ModelNotFoundError, arm_xml,
                                 joint_limits, load_model, menagerie_path, model_path)
@@ -47,10 +48,10 @@ from jaxpick.sim._validate import (Thresholds, ValidationResult, group_success_r
 
 __all__ = [
     "EE_NAME", "HOME_Q", "ModelNotFoundError", "arm_xml", "joint_limits", "load_model",
-    "menagerie_path", "model_path", "forward_kinematics", "ee_pose", "task_space", "mat_to_quat",
+    "menagerie_path", "model_path", "forward_kinematics", "body_poses", "Geometry", "geometry_for", "ee_pose", "task_space", "mat_to_quat",
     "ik_one", "goal_configuration", "PlantScene", "make_cluster", "scene_xml", "CameraParams",
     "camera_pose",
-    "box_to_target", "project", "make_demos", "save_demos", "load_demos", "check_demos",
+    "box_to_target", "project", "make_demos", "save_demos", "load_demos", "check_demos", "load_or_make_demos",
     "min_jerk", "validate", "kinematic_check", "select_best", "group_success_rate", "Thresholds",
     "ValidationResult",
     "rollout_mujoco", "VELOCITY_LIMITS", "ACCELERATION_LIMITS", "TORQUE_LIMITS", "CONTROL_DT",

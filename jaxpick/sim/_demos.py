@@ -227,3 +227,14 @@ def load_demos(path: str | os.PathLike) -> dict[str, np.ndarray]:
     raise DatasetError(f"{path}: not a readable .npz file ({e})") from e
   check_demos(d, str(path))
   return d
+
+
+def load_or_make_demos(demos=None, *, key: jax.Array | None = None) -> tuple[dict, str]:
+  """``(demos, where)``: the given ``.npz``, else ``runs/demos/demos.npz`` if it exists, else a
+  fresh :func:`make_demos` set (not saved)."""
+  if demos is None and pathlib.Path("runs/demos/demos.npz").is_file():
+    demos = "runs/demos/demos.npz"
+  if demos is not None:
+    return load_demos(demos), str(demos)
+  key = jax.random.key(0) if key is None else key
+  return make_demos(key=key), "generated (jaxpick.sim.make_demos, key 0)"

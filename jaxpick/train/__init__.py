@@ -9,7 +9,8 @@ from jaxpick.train._loop import (ensemble_scores, epoch_order, evaluate, member_
 from jaxpick.train._parallel import (data_parallel_train_step, make_mesh, replicate, shard,
                                      stacked_batches)
 from jaxpick.train._pick_one import pick_one_ranks
-from jaxpick.train._report import (evaluate_checkpoint, format_report, restore_params,
+from jaxpick.train._checkpoint import restore_params
+from jaxpick.train._runs import (evaluate_checkpoint, format_report,
                                    seed_sweep)
 from jaxpick.train._ranker import RankerConfig, fit_ranker, lightgbm_available, ranker_ranks
 from jaxpick.train._sequential import decode, train_members

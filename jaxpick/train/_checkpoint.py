@@ -154,3 +154,49 @@ def read_config(checkpoint_dir: str | os.PathLike) -> dict[str, Any]:
         raise CheckpointError(f"{c}: the config is not a JSON object")
       return d
   raise CheckpointError(f"{p}: no config.json found (is this a jaxpick training work dir?)")
+
+
+def _workdir_of(path: pathlib.Path) -> pathlib.Path:
+  if not path.exists():
+    raise CheckpointError(f"{path}: no such checkpoint file or folder")
+  for p in (path, path.parent, path.parent.parent):
+    if (p / "checkpoints" / "config.json").exists():
+      return p
+  raise CheckpointError(f"{path}: not a jaxpick training work dir (no checkpoints/config.json "
+                        "here or above)")
+
+
+def restore_params(checkpoint: str | os.PathLike, which: str = "best"):
+  """``(config, params)`` of a work dir's best (or latest) checkpoint.
+
+  Raises:
+    CheckpointError: no work dir, missing or corrupt checkpoint.
+  """
+  from jaxpick.data.scene import Scene
+  from jaxpick.graphs import budget_for, pad_batch, scenes_to_graphs
+  from jaxpick.train._config import config_from_dict
+  from jaxpick.train._steps import create_optimizer, init_state
+  wd = _workdir_of(pathlib.Path(checkpoint))
+  d = read_config(wd / "checkpoints")
+  src = os.fspath(wd / "checkpoints" / "config.json")
+  try:
+    config = config_from_dict(d, source=src)
+  except ValueError as e:
+    raise CheckpointError(f"the checkpoint's config does not load: {e}") from e
+  model = config.model()
+  # a target with the right structure: a two-berry dummy scene through the same graph config
+  dummy = Scene(file_name="dummy", width=100, height=100, boxes=[[10, 10, 5, 5], [40, 40, 5, 5]],
+                ripe=[True, True], occlusion=[3, 3], order=[1, 2])
+  g = scenes_to_graphs([dummy], config.graph_config(), seed=None)
+  ex = pad_batch(g, budget_for(g, 1))
+  tx = create_optimizer(optimizer=config.optimizer, learning_rate=config.learning_rate,
+                        weight_decay=config.weight_decay, schedule=config.schedule,
+                        warmup_steps=config.warmup_steps, total_steps=10,
+                        grad_clip=config.grad_clip)
+  target = init_state(model, tx, ex, key=jax.random.key(0))
+  ck = RunCheckpoints.open_existing(wd)
+  try:
+    state, meta = ck.restore(which, target)
+  finally:
+    ck.close()
+  return config, state.params

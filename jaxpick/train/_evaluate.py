@@ -7,7 +7,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from jaxpick.data.scene import Scene
-from jaxpick.schedule import order_metrics, order_to_ranks
+from jaxpick.schedule import heuristic_ranks, order_metrics, order_to_ranks
 
 
 def ranks_from_scores(scores: Sequence[np.ndarray], scenes: Sequence[Scene]) -> list[np.ndarray]:
@@ -64,9 +64,8 @@ def scheduler_metrics(pred_ranks: Sequence[np.ndarray], scenes: Sequence[Scene],
 def baseline_metrics(scenes: Sequence[Scene], *, n_shuffles: int = 20, seed: int = 0) -> dict:
   """Min-max, easiness (geometric tie-break, and mean/sd over random tie-breaks) and random.
 
-  Uses ``jaxpick.schedule.report.heuristic_ranks``; nothing depends on node order.
+  Uses :func:`jaxpick.schedule.heuristic_ranks`; nothing depends on node order.
   """
-  from jaxpick.schedule.report import heuristic_ranks
   scenes = list(scenes)
   out = {}
   for method in ("min_max", "easiness"):

@@ -120,7 +120,8 @@ def train_and_evaluate(config: TrainConfig, workdir: str | os.PathLike, *,
 
   Args:
     config: the run's :class:`TrainConfig`.
-    workdir: output folder (config.json, checkpoints/, metrics.jsonl, report.json, plots).
+    workdir: output folder (config.json, checkpoints/, metrics.jsonl, report.json; the
+      commands add plots/ through :func:`jaxpick.reports.train.add_run_plots`).
     train_scenes, val_scenes: scenes to use instead of the config's files.
     stop_after_epoch: stop (as if interrupted) after this epoch; for tests of resuming.
 
@@ -227,17 +228,14 @@ def train_and_evaluate(config: TrainConfig, workdir: str | os.PathLike, *,
     if config.baselines:
       report["baselines"] = baseline_metrics(data.val_scenes,
                                              n_shuffles=max(config.n_shuffles, 2), seed=config.seed)
-    if config.plots:
-      from jaxpick.schedule.report import heuristic_ranks
-      from jaxpick.train._plots import write_report_plots
-      report["plots"] = write_report_plots(
-          workdir / "plots", scenes=data.val_scenes, gat_ranks=vm["ranks"],
-          minmax_ranks=heuristic_ranks(data.val_scenes, "min_max"),
-          easiness_ranks=heuristic_ranks(data.val_scenes, "easiness"), split="val",
-          history=meta["history"])
   report["params_count"] = int(sum(np.size(x) for x in jax.tree.leaves(best_state.params)))
   write_text_atomic(workdir / "report.json", json.dumps(report, indent=1))
+  # In memory only (not in report.json): what a report needs to draw the run
+  # (jaxpick.reports.train.add_run_plots).
   report["params"] = best_state.params
+  report["history"] = meta["history"]
+  if data.val:
+    report["ranks"], report["scenes"] = vm["ranks"], data.val_scenes
   return report
 
 
@@ -315,7 +313,7 @@ def train_ensemble(config: TrainConfig, workdir: str | os.PathLike, n_models: in
 
   Each member is an ordinary :func:`train_and_evaluate` run in ``workdir/model_k`` (resumable,
   its own checkpoints, early stopping on the train holdout). The ensemble orders berries by
-  the members' mean node score. Writes ``workdir/report.json`` and plots.
+  the members' mean node score. Writes ``workdir/report.json``.
 
   Returns:
     ``gat`` (ensemble metrics on val), ``members`` (each member's val metrics),
@@ -353,16 +351,10 @@ def train_ensemble(config: TrainConfig, workdir: str | os.PathLike, n_models: in
   ranks = ranks_from_scores(vs, data.val_scenes)
   out["gat"] = scheduler_metrics(ranks, data.val_scenes)
   out["baselines"] = reports[0].get("baselines", {})
-  if config.plots:
-    from jaxpick.schedule.report import heuristic_ranks
-    from jaxpick.train._plots import write_report_plots
-    history = [json.loads(l) for l in (workdir / "model_0" / "metrics.jsonl").read_text().splitlines()]
-    out["plots"] = write_report_plots(
-        workdir / "plots", scenes=data.val_scenes, gat_ranks=ranks,
-        minmax_ranks=heuristic_ranks(data.val_scenes, "min_max"),
-        easiness_ranks=heuristic_ranks(data.val_scenes, "easiness"), split="val",
-        history=history)
   out["train_seconds"] = time.time() - t0
   write_text_atomic(workdir / "report.json", json.dumps(out, indent=1))
-  out["params"] = params
+  out["params"] = params   # in memory only, as in train_and_evaluate
+  out["history"] = [json.loads(l) for l in
+                    (workdir / "model_0" / "metrics.jsonl").read_text().splitlines()]
+  out["ranks"], out["scenes"] = ranks, data.val_scenes
   return out

@@ -9,7 +9,7 @@ import pytest
 from scipy import stats
 
 from jaxpick import pipeline, sim
-from jaxpick.pipeline import bench_report
+from jaxpick.reports import benchmark as bench_report
 
 CFG = pipeline.BenchmarkConfig(num_samples=4, num_steps=90, approach_steps=20, hold_steps=3)
 

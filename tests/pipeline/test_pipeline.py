@@ -160,7 +160,7 @@ def test_harvest_rejects_bad_schedulers_and_modes(library):
 def test_harvest_report_writes_json_and_pictures(tmp_path, library):
   import json
 
-  from jaxpick.pipeline import report
+  from jaxpick.reports import harvest as report
   rep = report.harvest_report(tmp_path, library=library, clusters=(0,), schedulers=("min_max",),
                               modes=("pick_all",), num_samples=2, backend="mujoco",
                               verbose=False)

@@ -8,7 +8,7 @@ import pytest
 
 from jaxpick.data import DatasetWarning
 
-from jaxpick.promp import report
+from jaxpick.reports import promp as report
 from tests.promp.helpers import synthetic_demos
 
 

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from jaxpick import pipeline, sim
-from jaxpick.robot import cli, simulate
+from jaxpick.cli import plan as cli
+from jaxpick.robot import simulate
 
 STEPS, SAMPLES = 120, 6
 REACH = np.array([0.1, 0.6, 0.3, -1.2, -0.05, 3.1, 0.65])  # a rest posture for the IK

@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from jaxpick._paths import data_path
 from jaxpick.data import Scene, load_coco, pad_scenes, unpad_ranks
 from jaxpick.data import synthetic
-from jaxpick.schedule.report import heuristic_ranks
+from jaxpick.schedule import heuristic_ranks
 from jaxpick.schedule import (
     easiness_order, easiness_ranks, easiness_scores, min_max_order, min_max_ranks,
     order_metrics, order_to_ranks, random_ranks, ranks_to_order)

@@ -7,7 +7,8 @@ import pytest
 
 from jaxpick.data import synthetic
 from jaxpick.schedule import order_metrics
-from jaxpick.schedule.report import format_report, heuristic_ranks, heuristic_report
+from jaxpick.reports.schedule import format_report, heuristic_report
+from jaxpick.schedule import heuristic_ranks
 
 
 def test_report_writes_json_and_heatmaps(tmp_path):

@@ -36,7 +36,7 @@ def test_reads_a_given_coco_file(tmp_path, capsys):
 
 def test_default_report_falls_back_too(tmp_path, monkeypatch):
   import jaxpick.data
-  from jaxpick.schedule.report import default_report
+  from jaxpick.reports.schedule import default_report
 
   monkeypatch.setattr(jaxpick.data, "real_data_paths",
                       lambda split, **kw: (_ for _ in ()).throw(DataNotFoundError("absent")))

@@ -9,79 +9,17 @@ tie-break. Nothing depends on the order berries are listed in.
 
 from __future__ import annotations
 
-import functools
 import json
 import os
 import pathlib
 
-import jax
 import numpy as np
 
-from jaxpick.data.batch import pad_scenes, unpad_ranks
-from jaxpick.schedule.heuristics import easiness_ranks, min_max_ranks, random_ranks
-from jaxpick.schedule.metrics import order_metrics
+from jaxpick.schedule import HEURISTIC_METHODS, heuristic_ranks, order_metrics
+from jaxpick.reports._plots import correspondence_heatmap
 
-METHODS = ("min_max", "easiness", "random")
+METHODS = HEURISTIC_METHODS
 TITLES = {"min_max": "min-max", "easiness": "easiness", "random": "random order"}
-
-
-def _rank_fn(method: str):
-  if method == "min_max":
-    return lambda b, r, o, m, d, k: min_max_ranks(b, r, o, m, key=k)
-  if method == "easiness":
-    return lambda b, r, o, m, d, k: easiness_ranks(b, r, o, m, diag=d, key=k)
-  return lambda b, r, o, m, d, k: random_ranks(b, r, m, key=k)
-
-
-@functools.lru_cache(maxsize=None)
-def _batched(method: str, keyed: bool):
-  """``jit(vmap(ranks))`` over scenes; cached so that repeated reports compile once per shape."""
-  fn = _rank_fn(method)
-  if not keyed:
-    return jax.jit(jax.vmap(lambda b, r, o, m, d: fn(b, r, o, m, d, None)))
-  return jax.jit(jax.vmap(fn))
-
-
-_SCENE_MULTIPLE = 64  # batches are padded to multiples of 64 scenes and 16 berries, so that
-_BERRY_MULTIPLE = 16  # reports on different scene sets share compiled code
-
-
-def heuristic_ranks(scenes, method: str, *, n_shuffles: int = 0, seed: int = 0):
-  """Ranks of every scene under one method.
-
-  Args:
-    scenes: list of :class:`jaxpick.data.Scene`.
-    method: ``"min_max"``, ``"easiness"`` or ``"random"``.
-    n_shuffles: 0 for the geometric tie-break (not allowed for ``"random"``), else the
-      number of random tie-breaks. Shuffle ``i`` gives scene ``s`` the key
-      ``split(fold_in(key(seed), i), len(scenes))[s]``.
-    seed: root seed of the tie-break keys.
-
-  Returns:
-    ``n_shuffles == 0``: a list of per-scene ``(n_s,)`` rank arrays; else a list (one per
-    shuffle) of such lists.
-  """
-  if method not in METHODS:
-    raise ValueError(f"method must be one of {METHODS}, got {method!r}")
-  scenes = list(scenes)
-  n = len(scenes)
-  p = pad_scenes(scenes, multiple=_BERRY_MULTIPLE)
-  s_pad = max(_SCENE_MULTIPLE, -(-n // _SCENE_MULTIPLE) * _SCENE_MULTIPLE)
-  args = tuple(np.concatenate([a, np.zeros((s_pad - n,) + a.shape[1:], a.dtype)])
-               for a in (p.boxes, p.ripe, p.occlusion, p.mask, p.diag))
-  if n_shuffles == 0:
-    if method == "random":
-      raise ValueError("the random order needs n_shuffles >= 1")
-    return unpad_ranks(np.asarray(_batched(method, False)(*args))[:n], scenes)
-  root = jax.random.key(seed)
-  fn = _batched(method, True)
-  filler = jax.random.split(jax.random.key(0), s_pad - n)  # keys of the padding scenes
-  out = []
-  for i in range(n_shuffles):
-    keys = jax.random.split(jax.random.fold_in(root, i), n)
-    ranks = np.asarray(fn(*args, jax.numpy.concatenate([keys, filler])))[:n]
-    out.append(unpad_ranks(ranks, scenes))
-  return out
 
 
 def _summary(ms) -> dict:
@@ -163,8 +101,8 @@ def default_report(out_dir="runs/heuristics", *, n_shuffles: int = 100, seed: in
   data cannot be found, says so (through ``log``) and uses ``synthetic_scenes`` synthetic
   scenes (seed ``seed``) instead; the returned dict's ``"split"`` is then ``"synthetic"``.
   """
-  from jaxpick._paths import DataNotFoundError
   from jaxpick import data
+  from jaxpick._paths import DataNotFoundError
 
   try:
     inst, unripe = data.real_data_paths("val")
@@ -183,38 +121,8 @@ def plot_correspondence(c: np.ndarray, path, *, title: str = "", max_labels: int
 
   Labels above ``max_labels`` are folded into the last row / column (few scenes are that big).
   """
-  import matplotlib
-  matplotlib.use("Agg")
-  import matplotlib.pyplot as plt
-
-  c = np.asarray(c, np.float64)
-  k = min(max_labels, c.shape[0])
-  folded_any = c.shape[0] > k
-  if folded_any:
-    folded = c[:k, :k].copy()
-    folded[k - 1, :] += c[k:, :k].sum(0)
-    folded[:, k - 1] += c[:k, k:].sum(1)
-    folded[k - 1, k - 1] += c[k:, k:].sum()
-    c = folded
-  fig, ax = plt.subplots(figsize=(5.2, 4.4), dpi=110)
-  im = ax.imshow(c, cmap="viridis", origin="upper")
-  fig.colorbar(im, ax=ax, label="berries")
-  ticks = [str(i + 1) for i in range(k)]
-  if folded_any:
-    ticks[-1] = f"{k}+"
-  ax.set_xticks(range(k), ticks)
-  ax.set_yticks(range(k), ticks)
-  ax.set_xlabel("predicted position")
-  ax.set_ylabel("human position")
-  for i in range(k):
-    for j in range(k):
-      if c[i, j] >= 0.5:
-        ax.text(j, i, f"{c[i, j]:.0f}", ha="center", va="center", fontsize=7,
-                color="black" if c[i, j] > 0.6 * c.max() else "white")
-  ax.set_title(title, fontsize=8)
-  fig.tight_layout()
-  fig.savefig(path)
-  plt.close(fig)
+  correspondence_heatmap(c, path, title=title, xlabel="predicted position",
+                         ylabel="human position", max_labels=max_labels)
 
 
 def format_report(report: dict) -> str:

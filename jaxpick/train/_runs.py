@@ -1,4 +1,6 @@
-"""Evaluating a trained checkpoint on any COCO / VIA data set (``scripts/eval_gat.py``)."""
+"""Evaluating a trained static checkpoint on any data set, seed sweeps, and their text table.
+
+What is returned is data; ``jaxpick-eval`` writes it (:mod:`jaxpick.reports.train`)."""
 
 from __future__ import annotations
 
@@ -7,68 +9,22 @@ import os
 import pathlib
 from collections.abc import Sequence
 
-import jax
-import numpy as np
 
 from jaxpick.data.scene import Scene
-from jaxpick.graphs import budget_for, pad_batch, scenes_to_graphs
-from jaxpick.train._checkpoint import CheckpointError, RunCheckpoints, read_config
-from jaxpick.train._config import config_from_dict
-from jaxpick.train._steps import create_optimizer, init_state
+from jaxpick.graphs import budget_for, scenes_to_graphs
+from jaxpick.train._checkpoint import restore_params
 
 
-def _workdir_of(path: pathlib.Path) -> pathlib.Path:
-  if not path.exists():
-    raise CheckpointError(f"{path}: no such checkpoint file or folder")
-  for p in (path, path.parent, path.parent.parent):
-    if (p / "checkpoints" / "config.json").exists():
-      return p
-  raise CheckpointError(f"{path}: not a jaxpick training work dir (no checkpoints/config.json "
-                        "here or above)")
-
-
-def restore_params(checkpoint: str | os.PathLike, which: str = "best"):
-  """``(config, params)`` of a work dir's best (or latest) checkpoint.
-
-  Raises:
-    CheckpointError: no work dir, missing or corrupt checkpoint.
-  """
-  wd = _workdir_of(pathlib.Path(checkpoint))
-  d = read_config(wd / "checkpoints")
-  src = os.fspath(wd / "checkpoints" / "config.json")
-  try:
-    config = config_from_dict(d, source=src)
-  except ValueError as e:
-    raise CheckpointError(f"the checkpoint's config does not load: {e}") from e
-  model = config.model()
-  # a target with the right structure: a two-berry dummy scene through the same graph config
-  dummy = Scene(file_name="dummy", width=100, height=100, boxes=[[10, 10, 5, 5], [40, 40, 5, 5]],
-                ripe=[True, True], occlusion=[3, 3], order=[1, 2])
-  g = scenes_to_graphs([dummy], config.graph_config(), seed=None)
-  ex = pad_batch(g, budget_for(g, 1))
-  tx = create_optimizer(optimizer=config.optimizer, learning_rate=config.learning_rate,
-                        weight_decay=config.weight_decay, schedule=config.schedule,
-                        warmup_steps=config.warmup_steps, total_steps=10,
-                        grad_clip=config.grad_clip)
-  target = init_state(model, tx, ex, key=jax.random.key(0))
-  ck = RunCheckpoints.open_existing(wd)
-  try:
-    state, meta = ck.restore(which, target)
-  finally:
-    ck.close()
-  return config, state.params
-
-
-def evaluate_checkpoint(checkpoint: str | os.PathLike, scenes: Sequence[Scene],
-                        out_dir: str | os.PathLike, *, split: str = "data",
-                        plots: bool = True, n_shuffles: int = 20,
-                        baselines: bool = True) -> dict:
-  """Evaluates a checkpoint and the heuristics on ``scenes``; writes ``metrics.json`` + plots.
+def evaluate_checkpoint(checkpoint: str | os.PathLike, scenes: Sequence[Scene], *,
+                        n_shuffles: int = 20, baselines: bool = True) -> dict:
+  """Evaluates a checkpoint and the heuristics on ``scenes``.
 
   Returns:
     ``{"gat": {first_pick_accuracy, precision, recall, diagonal, kendall_tau, ...},
     "baselines": {...}, "n_scenes", "checkpoint"}``; the top level also repeats the GAT's
-    ``first_pick_accuracy``, ``precision``, ``recall``, ``diagonal``, ``kendall_tau``.
+    ``first_pick_accuracy``, ``precision``, ``recall``, ``diagonal``, ``kendall_tau``. In
+    memory only (not JSON): ``"ranks"`` and the ``"scenes"`` they rank, for
+    :func:`jaxpick.reports.train.write_evaluation`.
   """
   from jaxpick.train._evaluate import baseline_metrics, ranks_from_scores, scheduler_metrics
   from jaxpick.train._loop import ensemble_scores, evaluate, member_dirs
@@ -97,16 +53,7 @@ def evaluate_checkpoint(checkpoint: str | os.PathLike, scenes: Sequence[Scene],
   out.update(gat=m, n_scenes=len(scenes), checkpoint=os.fspath(checkpoint))
   if baselines:
     out["baselines"] = baseline_metrics(scenes, n_shuffles=n_shuffles, seed=0)
-  out_dir = pathlib.Path(out_dir)
-  out_dir.mkdir(parents=True, exist_ok=True)
-  if plots:
-    from jaxpick.schedule.report import heuristic_ranks
-    from jaxpick.train._plots import write_report_plots
-    out["plots"] = write_report_plots(out_dir, scenes=scenes, gat_ranks=ranks,
-                                      minmax_ranks=heuristic_ranks(scenes, "min_max"),
-                                      easiness_ranks=heuristic_ranks(scenes, "easiness"),
-                                      split=split)
-  (out_dir / "metrics.json").write_text(json.dumps(out, indent=1))
+  out["ranks"], out["scenes"] = ranks, scenes
   return out
 
 
@@ -144,7 +91,6 @@ def seed_sweep(config, workdir: str | os.PathLike, seeds, *, group: int = 5,
   import numpy as np
   from jaxpick.train._evaluate import ranks_from_scores, scheduler_metrics
   from jaxpick.train._loop import Data, ensemble_scores, evaluate, load_scenes, train_and_evaluate
-  from jaxpick.train._steps import predict
   workdir = pathlib.Path(workdir)
   seeds = list(seeds)
   train = (load_scenes(config.train_instances, config.train_unripe, "train")

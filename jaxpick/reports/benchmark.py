@@ -19,10 +19,9 @@ import jax
 import numpy as np
 
 from jaxpick import sim
-from jaxpick.pipeline._benchmark import (METRICS, BenchmarkConfig, harvest_physical,
-                                         paired_difference, random_scheduler, summarize)
-from jaxpick.pipeline._harvest import gat_scheduler, heuristic_scheduler
-from jaxpick.pipeline._reach import fit_library
+from jaxpick.pipeline import BENCHMARK_METRICS as METRICS
+from jaxpick.pipeline import (BenchmarkConfig, fit_library, gat_scheduler, harvest_physical,
+                              heuristic_scheduler, paired_difference, random_scheduler, summarize)
 
 SCHEDULERS = ("random", "min_max", "easiness", "gat")
 MODES = ("pick_one", "pick_all")
@@ -47,7 +46,7 @@ def run_benchmark(out_dir, *, plants: Sequence[int] = range(DEFAULT_PLANTS),
   Returns:
     The JSON-lines file written.
   """
-  from jaxpick.pipeline.report import load_or_make_demos
+  from jaxpick.sim import load_or_make_demos
   out = pathlib.Path(out_dir)
   out.mkdir(parents=True, exist_ok=True)
   path = out / f"plants_{shard[0]}of{shard[1]}.jsonl"

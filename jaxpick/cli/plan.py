@@ -117,7 +117,7 @@ def run(args: argparse.Namespace) -> dict:
   import jax
 
   from jaxpick import pipeline, robot, sim
-  from jaxpick.robot import report
+  from jaxpick.reports import robot as report
   t0 = time.perf_counter()
   intr = robot.load_intrinsics(args.camera)
   hand_T_cam = robot.load_hand_eye(args.hand_eye)

@@ -1,24 +1,23 @@
-"""A two-view figure of a cluster, the arm's capsules and the demonstrations (matplotlib, Agg)."""
+"""A two-view figure of a simulated cluster, the arm's capsules and the demonstrations."""
 
 from __future__ import annotations
 
+import jax.numpy as jnp
 import numpy as np
+
+from jaxpick import sim
+from jaxpick.reports import _plots
 
 
 def plot_cluster(demos: dict, cluster_id: int, path: str, every: int = 10) -> None:
   """Side (x-z) and top (x-y) views of cluster ``cluster_id``: plant, the arm's capsules at home
   and at one goal, tcp paths of every ``every``-th demonstration and all pre-grasp goals."""
-  import jax.numpy as jnp
-  import matplotlib
-  matplotlib.use("Agg")
-  import matplotlib.pyplot as plt
-
-  from jaxpick.sim import _collision as C, _kinematics as K, _model, _scene
-  sc = _scene.make_cluster(cluster_id)
-  geom = C.geometry_for(_scene.scene_xml(sc))
+  plt = _plots.plt()
+  sc = sim.make_cluster(cluster_id)
+  geom = sim.geometry_for(sim.scene_xml(sc))
 
   def segments(q):
-    xpos, xmat = (np.asarray(a) for a in K.body_poses(jnp.asarray(q, jnp.float32)))
+    xpos, xmat = (np.asarray(a) for a in sim.body_poses(jnp.asarray(q, jnp.float32)))
     b = geom.arm_body
     return (xpos[b] + np.einsum("nij,nj->ni", xmat[b], geom.arm_p0),
             xpos[b] + np.einsum("nij,nj->ni", xmat[b], geom.arm_p1), geom.arm_r)
@@ -27,7 +26,7 @@ def plot_cluster(demos: dict, cluster_id: int, path: str, every: int = 10) -> No
   fig, axes = plt.subplots(1, 2, figsize=(12, 5.2))
   for ax, (i, j, lab) in zip(axes, [(0, 2, ("x (m)", "z (m)")), (0, 1, ("x (m)", "y (m)"))]):
     goal_q = demos["q"][sel[0], demos["length"][sel[0]] - 1]
-    for q, col in ((_model.HOME_Q, "0.6"), (goal_q, "tab:blue")):
+    for q, col in ((sim.HOME_Q, "0.6"), (goal_q, "tab:blue")):
       for p0, p1, r in zip(*segments(q)):
         ax.plot([p0[i], p1[i]], [p0[j], p1[j]], "-", color=col, lw=r * 250, alpha=0.35,
                 solid_capstyle="round")

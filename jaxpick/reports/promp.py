@@ -32,43 +32,18 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxpick.promp import _io
-from jaxpick.promp._basis import basis_functions, basis_matrix, basis_matrix_np
-from jaxpick.promp._distributions import (WeightDistribution, condition,
-                                          fit_weight_distribution, sample_between,
-                                          sample_trajectories,
-                                          trajectory_mean, trajectory_step_cov)
-from jaxpick.promp._kl import gaussian_kl
-from jaxpick.promp._regression import fit_weights, resample_to_phase
+from jaxpick import promp as _promp
+from jaxpick.promp import (DEFAULT_COND_NOISE, PANDA_Q_MAX, PANDA_Q_MIN, START_MARGIN,
+                           WeightDistribution, basis_functions, basis_matrix, basis_matrix_np,
+                           condition, fit_weight_distribution, fit_weights, gaussian_kl,
+                           group_demos, resample_to_phase, sample_between, sample_trajectories,
+                           trajectory_mean, trajectory_step_cov)
 
 JOINT_NAMES = tuple(f"q{i}" for i in range(1, 8))
-DEFAULT_COND_NOISE = 1e-6  # rad^2 via-point variance used for conditioning in the report
 
 
 # ----------------------------------------------------------------------------------------
 # Demonstration sets.
-
-
-def group_demos(cluster_id: np.ndarray, target_id: np.ndarray):
-  """Groups demonstrations by target ``(cluster_id, target_id)`` on the host.
-
-  Returns:
-    ``(index (G, N_max) int, mask (G, N_max) bool, keys [(cluster, target)] * G)``; padded
-    slots point at demo 0 and are masked out.
-  """
-  pairs = np.stack([np.asarray(cluster_id), np.asarray(target_id)], 1)
-  keys, inv = np.unique(pairs, axis=0, return_inverse=True)
-  inv = inv.reshape(-1)
-  counts = np.bincount(inv, minlength=len(keys))
-  n_max = int(counts.max())
-  index = np.zeros((len(keys), n_max), np.int64)
-  mask = np.zeros((len(keys), n_max), bool)
-  fill = np.zeros(len(keys), np.int64)
-  for i, g in enumerate(inv):
-    index[g, fill[g]] = i
-    mask[g, fill[g]] = True
-    fill[g] += 1
-  return index, mask, [tuple(int(v) for v in k) for k in keys]
 
 
 def _logpdf_chol(x, mean, cov):
@@ -263,7 +238,7 @@ def demo_set_report(q: np.ndarray, lengths: np.ndarray, cluster_id: np.ndarray,
                                        num_samples=num_samples))
   t_stats = time.perf_counter() - t1
   ok = mask & (mask.sum(1, keepdims=True) >= 3)  # LOO needs >= 2 demos left
-  lim_lo, lim_hi = _io.PANDA_Q_MIN, _io.PANDA_Q_MAX
+  lim_lo, lim_hi = PANDA_Q_MIN, PANDA_Q_MAX
   mean_traj = np.asarray(jax.vmap(trajectory_mean, in_axes=(0, None))(
       full, basis_matrix(num_steps)))
 
@@ -309,7 +284,6 @@ def demo_set_report(q: np.ndarray, lengths: np.ndarray, cluster_id: np.ndarray,
 
 VALIDATE_STEPS = 200  # 6.7 s at 30 Hz, inside the demonstrations' 150-300 steps
 VALIDATE_SAMPLES = 8
-START_MARGIN = 2e-3  # rad: the conditioned start is kept this far inside the joint limits
 
 
 def _outcome(out, shape):
@@ -356,7 +330,7 @@ def _validate(full, index, targets, validate_fn, key, num_samples, num_steps,
   rep = {"samples_per_target": int(s - 1)}
   if goal_config_fn is not None:
     q_goal, resid = (np.asarray(x) for x in goal_config_fn(tg_g, np.asarray(means[:, -1])))
-    lo, hi = _io.PANDA_Q_MIN + START_MARGIN, _io.PANDA_Q_MAX - START_MARGIN
+    lo, hi = PANDA_Q_MIN + START_MARGIN, PANDA_Q_MAX - START_MARGIN
     q_start = np.clip(np.asarray(means[:, 0]), lo, hi)
     kc = jax.random.split(k_c, g)
     cs, cm = [], []
@@ -418,7 +392,7 @@ def lab_files_report(folder=None, *, key: jax.Array, num_samples: int = 200,
   Returns:
     ``(report dict, sound records)``.
   """
-  s = _io.load_lab_promps(folder, space=space)
+  s = _promp.load_lab_promps(folder, space=space)
   rep = {"folder": s.folder, "num_files": s.num_files, "num_sound": len(s.sound),
          "num_corrupt": len(s.corrupt), "corrupt": s.corrupt}
   if space != "joint" or not s.sound:
@@ -441,14 +415,14 @@ def lab_files_report(folder=None, *, key: jax.Array, num_samples: int = 200,
   phi_j = basis_matrix(num_steps)
   ys = np.asarray(jax.jit(jax.vmap(lambda dd, k: sample_trajectories(dd, phi_j, num_samples,
                                                                      key=k)))(dists, keys))
-  inside = (ys >= _io.PANDA_Q_MIN) & (ys <= _io.PANDA_Q_MAX)  # (F, S, T, D)
+  inside = (ys >= PANDA_Q_MIN) & (ys <= PANDA_Q_MAX)  # (F, S, T, D)
   rep["samples_per_file"] = num_samples
   rep["fraction_samples_within_joint_limits"] = float(np.all(inside, axis=(2, 3)).mean())
   rep["fraction_samples_within_joint_limits_per_joint"] = np.all(inside, axis=2).mean(
       axis=(0, 1)).tolist()
   tol = 0.02  # rad
   rep["fraction_samples_within_joint_limits_tol_0.02"] = float(np.all(
-      (ys >= _io.PANDA_Q_MIN - tol) & (ys <= _io.PANDA_Q_MAX + tol), axis=(2, 3)).mean())
+      (ys >= PANDA_Q_MIN - tol) & (ys <= PANDA_Q_MAX + tol), axis=(2, 3)).mean())
   rep["sample_vs_predicted_std_max_abs_diff_rad"] = float(np.abs(ys.std(1) - sd).max())
   if out_dir is not None:
     rep["plots"] = [_plot_lab_fans(out_dir, traj, sd, ys, [p.name for p in s.sound])]
@@ -470,7 +444,7 @@ def lab_pseudo_demos(records, *, key: jax.Array, n_per_target: int = 10, t_min: 
   cov = jnp.asarray(np.stack([r.weight_cov() for r in records]), jnp.float32)
   d, b = records[0].mean.shape
   kw, kl, kn = jax.random.split(key, 3)
-  from jaxpick.promp._distributions import sample_weights
+  from jaxpick.promp import sample_weights
   w = jax.vmap(lambda mu, c, k: sample_weights(WeightDistribution(mu, c), n_per_target, key=k))(
       mean, cov, jax.random.split(kw, f)).reshape(f * n_per_target, d, b)
   lengths = jax.random.randint(kl, (f * n_per_target,), t_min, t_max + 1)
@@ -509,8 +483,8 @@ def _plot_lab_fans(out_dir, traj, sd, ys, names, which=(0, 10, 40, 80)):
       ax.fill_between(z, traj[i, :, j] - 2 * sd[i, :, j], traj[i, :, j] + 2 * sd[i, :, j],
                       alpha=0.3, color="C0")
       ax.plot(z, traj[i, :, j], color="C0")
-      ax.axhline(_io.PANDA_Q_MIN[j], color="C3", lw=0.5, ls="--")
-      ax.axhline(_io.PANDA_Q_MAX[j], color="C3", lw=0.5, ls="--")
+      ax.axhline(PANDA_Q_MIN[j], color="C3", lw=0.5, ls="--")
+      ax.axhline(PANDA_Q_MAX[j], color="C3", lw=0.5, ls="--")
       if r == 0:
         ax.set_title(JOINT_NAMES[j])
       if j == 0:

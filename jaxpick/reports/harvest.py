@@ -18,9 +18,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxpick.pipeline._harvest import (MODES, HarvestResult, gat_scheduler, harvest,
-                                       heuristic_scheduler)
-from jaxpick.pipeline._reach import ProMPLibrary, fit_library
+from jaxpick.pipeline import (MODES, HarvestResult, ProMPLibrary, fit_library, gat_scheduler,
+                              harvest, heuristic_scheduler)
+from jaxpick.sim import load_or_make_demos
 
 HEURISTICS = ("min_max", "easiness")
 DENSE = {"min_spacing": 0.031, "depth_range": 0.06, "spread": 0.6}
@@ -81,18 +81,6 @@ def plot_harvest(result: HarvestResult, plant, path: str | os.PathLike, *,
   fig.savefig(path, dpi=80)
   plt.close(fig)
   return str(path)
-
-
-def load_or_make_demos(demos=None, *, key: jax.Array | None = None) -> tuple[dict, str]:
-  """``(demos, where)``: the given ``.npz``, else ``runs/demos/demos.npz`` if it exists, else a
-  fresh :func:`jaxpick.sim.make_demos` set (not saved)."""
-  from jaxpick import sim
-  if demos is None and pathlib.Path("runs/demos/demos.npz").is_file():
-    demos = "runs/demos/demos.npz"
-  if demos is not None:
-    return sim.load_demos(demos), str(demos)
-  key = jax.random.key(0) if key is None else key
-  return sim.make_demos(key=key), "generated (jaxpick.sim.make_demos, key 0)"
 
 
 def harvest_report(out_dir="runs/harvest", *, demos=None, library: ProMPLibrary | None = None,

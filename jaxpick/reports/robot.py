@@ -28,8 +28,7 @@ import numpy as np
 
 from jaxpick import sim
 from jaxpick.data import OCCLUSION_NAMES, draw_scene
-from jaxpick.robot._camera import Intrinsics, project
-from jaxpick.robot._plan import PickPlan
+from jaxpick.robot import Intrinsics, PickPlan, project
 
 JOINT_NAMES = tuple(f"panda_joint{i}" for i in range(1, 8))
 TRAJECTORY_FILES = ("trajectory_30hz.json", "trajectory_30hz.csv", "trajectory_1khz.json",
