@@ -52,9 +52,9 @@ def _scenes(n, seed=0):
 def bench_jax(batches_np, budget, steps, warmup):
   import jax
   from jaxpick.graphs import to_device
-  from jaxpick.models import GATScheduler, LossConfig
+  from jaxpick.models import SOURCE_HPARAMS, GATScheduler, LossConfig
   from jaxpick.train import create_optimizer, init_state, train_step
-  model = GATScheduler(head="first", hidden=8, heads=5, dropout=0.2, residual=False)
+  model = GATScheduler(hp=SOURCE_HPARAMS)
   lcfg = LossConfig(head="first")
   tx = create_optimizer(optimizer="adam", learning_rate=1e-3, schedule="constant",
                         grad_clip=None)
@@ -78,13 +78,13 @@ def bench_jax(batches_np, budget, steps, warmup):
 def bench_data_parallel(batches_np, steps, warmup):
   """jaxpick data-parallel step: one padded batch per device, sharded over all devices."""
   import jax
-  from jaxpick.models import GATScheduler, LossConfig
+  from jaxpick.models import SOURCE_HPARAMS, GATScheduler, LossConfig
   from jaxpick.train import (create_optimizer, data_parallel_train_step, init_state, make_mesh,
                              replicate, shard)
   from jaxpick.train._parallel import stack_batches
   mesh = make_mesh()
   d = mesh.size
-  model = GATScheduler(head="first", hidden=8, heads=5, dropout=0.2, residual=False)
+  model = GATScheduler(hp=SOURCE_HPARAMS)
   lcfg = LossConfig(head="first")
   tx = create_optimizer(optimizer="adam", learning_rate=1e-3, schedule="constant",
                         grad_clip=None)
@@ -110,13 +110,13 @@ def bench_data_parallel(batches_np, steps, warmup):
 
 
 def bench_dense(graph_lists, n_max, steps, warmup):
-  """The same model and loss in the dense per-graph formulation (jaxpick.models._dense)."""
+  """The same model and loss in the dense per-graph formulation (jaxpick.models.DenseGATScheduler)."""
   import functools
   import jax
   import jax.numpy as jnp
   import optax
-  from jaxpick.models import DenseGATScheduler, dense_from_graphs
-  model = DenseGATScheduler(head="first", hidden=8, heads=5, dropout=0.2, residual=False)
+  from jaxpick.models import SOURCE_HPARAMS, DenseGATScheduler, dense_from_graphs
+  model = DenseGATScheduler(hp=SOURCE_HPARAMS)
   tx = optax.adam(1e-3)
   dense = [jax.tree.map(jnp.asarray, dense_from_graphs(gl, n_max)) for gl in graph_lists]
   params = model.init(jax.random.key(0), dense[0])["params"]

@@ -580,7 +580,7 @@ def test_checkpoint_folder_that_is_no_work_dir(tmp_path):
 
 
 @pytest.mark.parametrize("text,needle", [
-    ("{broken", "unreadable config"), ("[1]", "not a JSON object"),
+    ("{broken", "cannot read config"), ("[1]", "holds one JSON object"),
     ('{"hidden": 0}', "hidden=0: must be an integer"),
 ], ids=["broken", "a list", "bad value"])
 def test_checkpoint_config(trained, tmp_path, text, needle):

@@ -22,6 +22,7 @@ from jaxpick.data.coco import (
     scene_permutation)
 from jaxpick.data.duplicates import (DUPLICATE_PX, are_twins, has_twin, near_duplicate_groups,
                                      twin_pairs)
+from jaxpick.data.occlusion import BERRY_OCCLUSION, LEAF_OCCLUSION, berry_cover, occlusion_codes
 from jaxpick.data.real import load_real, real_data_paths
 from jaxpick.data.render import draw_scene
 from jaxpick.data.scene import (
@@ -36,5 +37,6 @@ __all__ = [
     "MATCH_IOU", "MATCH_CENTRE_PX",
     "PaddedScenes", "pad_scenes", "unpad_ranks",
     "DUPLICATE_PX", "are_twins", "has_twin", "near_duplicate_groups", "twin_pairs",
+    "BERRY_OCCLUSION", "LEAF_OCCLUSION", "berry_cover", "occlusion_codes",
     "load_real", "real_data_paths", "load_via", "scenes_to_via", "draw_scene", "synthetic",
 ]

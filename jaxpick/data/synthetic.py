@@ -31,8 +31,9 @@ import re
 
 import numpy as np
 
-from jaxpick.data.scene import (
-    NEITHER, OCCLUDED, OCCLUDED_OCCLUDING, OCCLUDING, UNKNOWN_OCCLUSION, Scene)
+from jaxpick.data.occlusion import (BERRY_OCCLUSION, LEAF_OCCLUSION, berry_cover,
+                                    occlusion_codes)
+from jaxpick.data.scene import NEITHER, Scene
 
 # Images with k ripe berries in the real training split (k = 2..17), 750 images.
 _REAL_RIPE_COUNTS = {2: 265, 3: 162, 4: 136, 5: 71, 6: 50, 7: 24, 8: 17, 9: 7, 10: 9, 11: 4,
@@ -66,8 +67,8 @@ class SyntheticConfig:
   leaves_mean: float = 8.5
   leaf_front: float = 0.5
   berry_width: float = 112.0
-  leaf_occlusion: float = 0.09
-  berry_occlusion: float = 0.45
+  leaf_occlusion: float = LEAF_OCCLUSION
+  berry_occlusion: float = BERRY_OCCLUSION
   detector_ripe_rate: float = 0.08
   annotator_isolation: float = 0.4
   annotator_free: float = 2.8
@@ -197,27 +198,9 @@ def _leaf_cover(lay: Layout) -> np.ndarray:
   return inside.any(axis=2).mean(axis=1)
 
 
-def _berry_cover(boxes: np.ndarray, depth: np.ndarray, present: np.ndarray) -> np.ndarray:
-  """``C[i, j]``: fraction of box i covered by box j when j is present and in front of i."""
-  b = boxes
-  ix = (np.minimum(b[:, None, 0] + b[:, None, 2], b[None, :, 0] + b[None, :, 2])
-        - np.maximum(b[:, None, 0], b[None, :, 0]))
-  iy = (np.minimum(b[:, None, 1] + b[:, None, 3], b[None, :, 1] + b[None, :, 3])
-        - np.maximum(b[:, None, 1], b[None, :, 1]))
-  inter = np.clip(ix, 0, None) * np.clip(iy, 0, None)
-  frac = inter / (b[:, 2] * b[:, 3])[:, None]
-  front = depth[None, :] < depth[:, None]
-  return np.where(front & present[None, :] & ~np.eye(len(b), dtype=bool), frac, 0.0)
-
-
 def _occlusion_labels(lay: Layout, cfg: SyntheticConfig, leaf: np.ndarray) -> np.ndarray:
-  present = np.ones(len(lay.boxes), bool)
-  cover = _berry_cover(lay.boxes, lay.depth, present)
-  occluded = (leaf >= cfg.leaf_occlusion) | (cover.max(axis=1) >= cfg.berry_occlusion)
-  occluding = (cover >= cfg.berry_occlusion).any(axis=0)
-  code = np.where(occluded & occluding, OCCLUDED_OCCLUDING,
-                  np.where(occluded, OCCLUDED, np.where(occluding, OCCLUDING, NEITHER)))
-  return np.where(lay.ripe, code, UNKNOWN_OCCLUSION).astype(np.int64)
+  return occlusion_codes(berry_cover(lay.boxes, lay.depth), leaf, lay.ripe,
+                         leaf_occlusion=cfg.leaf_occlusion, berry_occlusion=cfg.berry_occlusion)
 
 
 def _annotate(lay: Layout, cfg: SyntheticConfig, leaf: np.ndarray,
@@ -246,7 +229,7 @@ def _annotate(lay: Layout, cfg: SyntheticConfig, leaf: np.ndarray,
   present = np.ones(n, bool)
   order = np.zeros(n, np.int64)
   for step in range(1, int(lay.ripe.sum()) + 1):
-    cover = _berry_cover(b, lay.depth, present).max(axis=1)
+    cover = berry_cover(b, lay.depth, present).max(axis=1)
     free = 1.0 - np.clip(leaf + cover, 0, 1)
     md = np.where(present[None, :], dist, np.inf).min(axis=1)
     iso = np.tanh(np.where(np.isinf(md), 300.0, md) / 150.0)

@@ -153,14 +153,6 @@ def scene_geometry(scenes: Sequence[Scene]) -> list[dict[str, np.ndarray]]:
   return out
 
 
-def pairwise_box_distance(boxes: np.ndarray) -> np.ndarray:
-  """(n, n) box distances in pixels (``jaxpick.schedule.box_distance``), 0 on the diagonal."""
-  boxes = np.asarray(boxes, np.float64)
-  d = np.array(_schedule().pairwise_box_distance(boxes), np.float64)
-  np.fill_diagonal(d, 0.0)
-  return d
-
-
 # ----------------------------------------------------------------------------- topologies
 
 def _pairs_sorted(dist: np.ndarray) -> list[tuple[int, int]]:

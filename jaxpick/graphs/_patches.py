@@ -7,7 +7,7 @@ Two kinds, both from the image pixels inside each box:
   absolute horizontal/vertical intensity gradient (texture): 16 numbers per berry. Use it as
   the ``"patch"`` node feature (``scenes_to_graphs(..., patches=...)``).
 - raw crops (:func:`box_crops`, (n, S, S, 3) in [0, 1]) for a small CNN encoder trained
-  jointly with the GAT (``GATScheduler(cnn_features=...)`` reads ``nodes["crops"]``).
+  jointly with the GAT (``GATScheduler(hp, cnn_features=...)`` reads ``nodes["crops"]``).
 
 The source used pretrained EfficientNet features, which cannot be downloaded here, and the
 real photographs are not distributed; these are exercised on ``jaxpick.data.synthetic``.

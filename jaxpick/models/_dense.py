@@ -22,7 +22,8 @@ import jax.numpy as jnp
 import jraph
 import numpy as np
 
-from jaxpick.models._gat import _glorot, _Kernel, scheduler_output
+from jaxpick.models._gat import GATConv, _glorot, _Kernel, scheduler_output
+from jaxpick.models._hparams import SOURCE_HPARAMS, GATHyperparams
 
 Array = jax.Array
 
@@ -75,24 +76,20 @@ def dense_from_graphs(graphs: Sequence[jraph.GraphsTuple], n_max: int,
   return DenseGraphs(x=x, adj=adj, edges=e, mask=mask, pickable=pick, order=order)
 
 
-class DenseGATConv(nn.Module):
-  """:class:`jaxpick.models.GATConv` (GAT attention) on dense padded graphs.
+class DenseGATConv(GATConv):
+  """:class:`jaxpick.models.GATConv` (GAT attention) on dense padded graphs: the same fields
+  (inherited) and the same parameters; GATv2 (``v2=True``) is not implemented here.
 
   Duplicate edges are not representable (the adjacency is a set); graphs built by
   :mod:`jaxpick.graphs` have none.
   """
-  features: int
-  heads: int = 1
-  concat: bool = True
-  negative_slope: float = 0.2
-  attention_dropout: float = 0.0
-  add_self_loops: bool = True
-  use_bias: bool = True
 
   @nn.compact
   def __call__(self, x: Array, adj: Array, edges: Array | None, mask: Array, *,
                deterministic: bool = True) -> Array:
     """x (B, N, F), adj (B, N, N), edges (B, N, N, D) or None, mask (B, N) -> (B, N, H*C | C)."""
+    if self.v2:
+      raise ValueError("DenseGATConv: GATv2 attention (v2=True) is only in GATConv")
     H, C = self.heads, self.features
     b, n, _ = x.shape
     eye = jnp.eye(n, dtype=bool)[None]
@@ -135,32 +132,25 @@ class DenseGATConv(nn.Module):
 
 class DenseGATScheduler(nn.Module):
   """:class:`jaxpick.models.GATScheduler` (GAT layers) on :class:`DenseGraphs`; same params."""
-  head: str = "first"
-  hidden: int = 8
-  heads: int = 5
-  num_layers: int = 2
-  num_classes: int = 5
-  dropout: float = 0.2
-  attention_dropout: float = 0.0
-  add_self_loops: bool = True
-  use_edge_features: bool = True
-  head_alpha: float = 0.01
-  head_beta: float = 1.0
-  residual: bool = False
+  hp: GATHyperparams = SOURCE_HPARAMS
+
+  @property
+  def head(self) -> str:
+    return self.hp.head
 
   @nn.compact
   def __call__(self, g: DenseGraphs, *, deterministic: bool = True) -> Array:
     """Node outputs (B, N, out_dim)."""
-    edges = g.edges if self.use_edge_features else None
-    kw = dict(heads=self.heads, attention_dropout=self.attention_dropout,
-              add_self_loops=self.add_self_loops)
+    edges = g.edges if self.hp.use_edge_features else None
+    kw = dict(heads=self.hp.heads, attention_dropout=self.hp.attention_dropout,
+              add_self_loops=self.hp.self_loops)
     x = g.x
-    for i in range(self.num_layers - 1):
-      x = DenseGATConv(self.hidden, concat=True, name=f"conv{i + 1}", **kw)(
+    for i in range(self.hp.num_layers - 1):
+      x = DenseGATConv(self.hp.hidden, concat=True, name=f"conv{i + 1}", **kw)(
           x, g.adj, edges, g.mask, deterministic=deterministic)
       x = nn.relu(x)
-      x = nn.Dropout(self.dropout)(x, deterministic=deterministic)
-    d = self.num_classes if self.head == "order_class" else 1
-    x = DenseGATConv(d, concat=False, name=f"conv{self.num_layers}", **kw)(
+      x = nn.Dropout(self.hp.dropout)(x, deterministic=deterministic)
+    d = self.hp.num_classes if self.hp.head == "order_class" else 1
+    x = DenseGATConv(d, concat=False, name=f"conv{self.hp.num_layers}", **kw)(
         x, g.adj, edges, g.mask, deterministic=deterministic)
     return scheduler_output(self, x, g.x)

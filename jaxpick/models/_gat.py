@@ -35,6 +35,8 @@ import jax
 import jax.numpy as jnp
 import jraph
 
+from jaxpick.models._hparams import SOURCE_HPARAMS, GATHyperparams
+
 Array = jax.Array
 
 _glorot = nn.initializers.glorot_uniform()
@@ -212,45 +214,39 @@ class PatchCNN(nn.Module):
 HEADS = ("first", "order_class", "easiness", "pick", "listwise")
 
 
+def graph_edges(graph: jraph.GraphsTuple, use_edge_features: bool
+                ) -> tuple[Array | None, Array]:
+  """``(edge features or None, edge mask)`` of a padded batch.
+
+  jraph's padding edges are masked out; step graphs of the sequential scheduler carry
+  ``graph.edges = {"e": (E, D) features, "mask": (E,) bool}`` and their mask is applied too.
+  """
+  emask = jraph.get_edge_padding_mask(graph)
+  edges = graph.edges
+  if isinstance(edges, dict):
+    emask = emask & edges["mask"]
+    edges = edges["e"]
+  return (edges if use_edge_features else None), emask
+
+
 class GATScheduler(nn.Module):
   """The scheduler of the source: GAT -> ReLU -> Dropout -> GAT -> head.
 
   Attributes:
-    head: ``"first"`` (one logit per node, sigmoid/BCE), ``"order_class"`` (``num_classes``
-      logits per node, CE), ``"easiness"`` (one score through :func:`leaky_head`, MSE),
-      ``"pick"`` (one score, softmax over a graph's ripe nodes) or ``"listwise"`` (one score,
-      Plackett-Luce).
-    hidden: channels per head of the first layer.
-    heads: heads of both layers.
-    num_layers: GAT layers (>= 2; the middle ones like the first).
-    num_classes: classes of ``"order_class"``.
-    dropout: feature dropout after the first layer(s).
-    attention_dropout: attention dropout in every layer.
-    add_self_loops: self loops in every layer.
-    use_edge_features: feed ``graph.edges`` to the layers.
-    v2: use GATv2 layers.
-    head_alpha, head_beta: slopes of :func:`leaky_head`.
-    residual: add a Dense skip of the input features to the final score (off in the source).
+    hp: the hyperparameters (:class:`jaxpick.models.GATHyperparams`; the source's are
+      :data:`jaxpick.models.SOURCE_HPARAMS`).
     cnn_features: if > 0, encode ``nodes["crops"]`` (N, S, S, 3) with :class:`PatchCNN`
       into this many features, concatenated to ``nodes["x"]`` (trained jointly).
   """
-  head: str = "first"
-  hidden: int = 8
-  heads: int = 5
-  num_layers: int = 2
-  num_classes: int = 5
-  dropout: float = 0.2
-  attention_dropout: float = 0.0
-  add_self_loops: bool = True
-  use_edge_features: bool = True
-  v2: bool = False
-  head_alpha: float = 0.01
-  head_beta: float = 1.0
-  residual: bool = False
+  hp: GATHyperparams = SOURCE_HPARAMS
   cnn_features: int = 0
 
+  @property
+  def head(self) -> str:
+    return self.hp.head
+
   def out_dim(self) -> int:
-    return self.num_classes if self.head == "order_class" else 1
+    return self.hp.num_classes if self.hp.head == "order_class" else 1
 
   @nn.compact
   def __call__(self, graph: jraph.GraphsTuple, *, deterministic: bool = True) -> Array:
@@ -260,33 +256,27 @@ class GATScheduler(nn.Module):
       graph: a (padded) batch; ``graph.nodes["x"]`` (N, F) features, ``graph.edges`` (E, D).
       deterministic: no dropout (else an rng ``"dropout"`` is needed).
     """
-    if self.head not in HEADS:
-      raise ValueError(f"GATScheduler: unknown head {self.head!r}; known: {HEADS}")
-    if self.num_layers < 2:
-      raise ValueError(f"GATScheduler: num_layers must be >= 2, got {self.num_layers}")
+    if self.hp.head not in HEADS:
+      raise ValueError(f"GATScheduler: unknown head {self.hp.head!r}; known: {HEADS}")
+    if self.hp.num_layers < 2:
+      raise ValueError(f"GATScheduler: num_layers must be >= 2, got {self.hp.num_layers}")
     x0 = graph.nodes["x"]
     if self.cnn_features:
       if "crops" not in graph.nodes:
         raise ValueError("GATScheduler(cnn_features>0) needs graph.nodes['crops'] "
                          "(scenes_to_graphs(..., crops=...))")
       x0 = jnp.concatenate([x0, PatchCNN(self.cnn_features, name="cnn")(graph.nodes["crops"])], -1)
-    emask = jraph.get_edge_padding_mask(graph)
-    edges = graph.edges
-    if isinstance(edges, dict):
-      # Step graphs of the sequential scheduler: {"e": (E, D) features, "mask": (E,) bool}.
-      emask = emask & edges["mask"]
-      edges = edges["e"]
-    edges = edges if self.use_edge_features else None
-    kw = dict(heads=self.heads, attention_dropout=self.attention_dropout,
-              add_self_loops=self.add_self_loops, v2=self.v2)
+    edges, emask = graph_edges(graph, self.hp.use_edge_features)
+    kw = dict(heads=self.hp.heads, attention_dropout=self.hp.attention_dropout,
+              add_self_loops=self.hp.self_loops, v2=self.hp.v2)
     x = x0
-    for i in range(self.num_layers - 1):
-      x = GATConv(self.hidden, concat=True, name=f"conv{i + 1}", **kw)(
+    for i in range(self.hp.num_layers - 1):
+      x = GATConv(self.hp.hidden, concat=True, name=f"conv{i + 1}", **kw)(
           x, graph.senders, graph.receivers, edges, emask, deterministic=deterministic)
       x = nn.relu(x)
-      x = nn.Dropout(self.dropout)(x, deterministic=deterministic)
+      x = nn.Dropout(self.hp.dropout)(x, deterministic=deterministic)
     d = self.out_dim()
-    x = GATConv(d, concat=False, name=f"conv{self.num_layers}", **kw)(
+    x = GATConv(d, concat=False, name=f"conv{self.hp.num_layers}", **kw)(
         x, graph.senders, graph.receivers, edges, emask, deterministic=deterministic)
     return scheduler_output(self, x, x0)
 
@@ -297,11 +287,12 @@ def scheduler_output(module: nn.Module, x: Array, x0: Array) -> Array:
   easiness head. Called from inside a compact ``__call__`` (the submodules belong to
   ``module``), so :class:`GATScheduler` and the dense variant share parameter names."""
   d = x.shape[-1]
+  hp = module.hp
   x = nn.Dense(d, use_bias=False, name="linear")(x)
-  if module.residual:
+  if hp.residual:
     x = x + nn.Dense(d, name="skip")(x0)
-  if module.head == "easiness":
-    x = leaky_head(x, module.head_alpha, module.head_beta)
+  if hp.head == "easiness":
+    x = leaky_head(x, hp.head_alpha, hp.head_beta)
   return x
 
 

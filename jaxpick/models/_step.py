@@ -18,7 +18,8 @@ from __future__ import annotations
 import flax.linen as nn
 import jraph
 
-from jaxpick.models._gat import GATConv
+from jaxpick.models._gat import GATConv, graph_edges
+from jaxpick.models._hparams import GATHyperparams
 from jaxpick.types import Array
 
 
@@ -27,24 +28,17 @@ class StepGAT(nn.Module):
   :func:`jaxpick.graphs.dense_step_graph`).
 
   Attributes:
-    hidden: channels per head C.
-    heads: attention heads H (node embeddings have H*C channels).
-    num_layers: residual GAT blocks L (0: no message passing).
-    dropout: dropout after every block and in the head.
-    attention_dropout: dropout on the attention weights.
-    v2: GATv2 attention.
-    use_edge_features: feed the edge features to the attention logits.
-    self_loops: self loops in every GAT layer.
+    hp: the hyperparameters (:class:`jaxpick.models.GATHyperparams`): ``hidden`` channels per
+      head C, ``heads`` H (node embeddings have H*C channels), ``num_layers`` residual GAT
+      blocks L (0: no message passing), ``dropout`` after every block and in the head,
+      ``attention_dropout``, ``v2``, ``use_edge_features``, ``self_loops``. The head fields
+      do not apply: a step graph is always scored with the ``"pick"`` head.
   """
-  hidden: int = 16
-  heads: int = 4
-  num_layers: int = 2
-  dropout: float = 0.1
-  attention_dropout: float = 0.0
-  v2: bool = False
-  use_edge_features: bool = True
-  self_loops: bool = True
-  head: str = "pick"   # the loss / decoding head of jaxpick.models (always "pick")
+  hp: GATHyperparams = GATHyperparams()
+
+  @property
+  def head(self) -> str:
+    return "pick"   # the loss / decoding head of jaxpick.models
 
   def out_dim(self) -> int:
     return 1
@@ -56,25 +50,20 @@ class StepGAT(nn.Module):
     ``graph.edges`` is ``{"e": (E, D), "mask": (E,) bool}``: edges with mask False (and
     jraph's padding edges) carry no message.
     """
-    if self.hidden < 1 or self.heads < 1 or self.num_layers < 0:
+    if self.hp.hidden < 1 or self.hp.heads < 1 or self.hp.num_layers < 0:
       raise ValueError(f"StepGAT: hidden and heads must be >= 1 and num_layers >= 0, got "
-                       f"hidden={self.hidden}, heads={self.heads}, num_layers={self.num_layers}")
-    width = self.hidden * self.heads
-    emask = jraph.get_edge_padding_mask(graph)
-    edges = graph.edges
-    if isinstance(edges, dict):
-      emask = emask & edges["mask"]
-      edges = edges["e"]
-    edges = edges if self.use_edge_features else None
+                       f"hidden={self.hp.hidden}, heads={self.hp.heads}, num_layers={self.hp.num_layers}")
+    width = self.hp.hidden * self.hp.heads
+    edges, emask = graph_edges(graph, self.hp.use_edge_features)
     h = nn.relu(nn.Dense(width, name="encoder")(graph.nodes["x"]))
-    for i in range(self.num_layers):
-      m = GATConv(self.hidden, heads=self.heads, concat=True,
-                  attention_dropout=self.attention_dropout, add_self_loops=self.self_loops,
-                  v2=self.v2, name=f"conv{i + 1}")(h, graph.senders, graph.receivers, edges,
+    for i in range(self.hp.num_layers):
+      m = GATConv(self.hp.hidden, heads=self.hp.heads, concat=True,
+                  attention_dropout=self.hp.attention_dropout, add_self_loops=self.hp.self_loops,
+                  v2=self.hp.v2, name=f"conv{i + 1}")(h, graph.senders, graph.receivers, edges,
                                                    emask, deterministic=deterministic)
-      h = h + nn.Dropout(self.dropout)(nn.relu(m), deterministic=deterministic)
+      h = h + nn.Dropout(self.hp.dropout)(nn.relu(m), deterministic=deterministic)
     h = nn.relu(nn.Dense(width, name="head_hidden")(h))
-    h = nn.Dropout(self.dropout)(h, deterministic=deterministic)
+    h = nn.Dropout(self.hp.dropout)(h, deterministic=deterministic)
     # No bias: a softmax over a step's nodes is shift-invariant, so a bias would get only
     # rounding-noise gradients (which Adam would turn into full-size steps).
     return nn.Dense(1, use_bias=False, name="head_out")(h)

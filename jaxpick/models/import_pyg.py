@@ -3,7 +3,7 @@
 The source's scheduler (``model.py`` of chiarabigi/strawberry_picking_order_prediction) is
 ``conv1 = GATConv(F, 8, heads=5, edge_dim=1)``, ReLU, dropout, ``conv2 = GATConv(40, 1,
 heads=5, concat=False, edge_dim=1)``, ``linear = Linear(1, 1, bias=False)``: exactly
-:class:`jaxpick.models.GATScheduler` with ``head="first", hidden=8, heads=5``.
+:class:`jaxpick.models.GATScheduler` with ``hp=SOURCE_HPARAMS`` (head "first", hidden 8, 5 heads).
 
 torch is needed only to read ``.pth`` files (:func:`load_pyg_checkpoint`); the conversion
 itself takes any mapping of names to arrays.
@@ -73,7 +73,7 @@ def scheduler_params_from_pyg(state: Mapping, num_layers: int = 2) -> dict:
     num_layers: GAT layers.
 
   Returns:
-    A params pytree for ``GATScheduler(head="first", hidden=C1, heads=H, ...)``.
+    A params pytree for ``GATScheduler(hp=SOURCE_HPARAMS.replace(hidden=C1, heads=H))``.
   """
   params = {f"conv{i}": gatconv_params(state, f"conv{i}.") for i in range(1, num_layers + 1)}
   if "linear.weight" not in state:

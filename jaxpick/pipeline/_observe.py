@@ -16,15 +16,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxpick.data.synthetic import _berry_cover
-from jaxpick.data.scene import (NEITHER, OCCLUDED, OCCLUDED_OCCLUDING, OCCLUDING,
-                                UNKNOWN_OCCLUSION, Scene)
+from jaxpick.data import BERRY_OCCLUSION, LEAF_OCCLUSION, berry_cover, occlusion_codes
+from jaxpick.data import Scene
 from jaxpick.sim import HOME_Q, forward_kinematics, goal_configuration
 from jaxpick.sim import CameraParams, camera_pose, project
 from jaxpick.sim import PlantScene
 
-LEAF_OCCLUSION = 0.09  # as jaxpick.data.synthetic.SyntheticConfig
-BERRY_OCCLUSION = 0.45
 _GRID = (np.arange(6) + 0.5) / 6  # 6 x 6 points per box for the leaf coverage
 
 # Jitted once per camera (CameraParams hash by identity): eager JAX launches one kernel per op,
@@ -149,12 +146,8 @@ def observe(plant: PlantScene, *, present=None, ripe=None, q_view=None,
                     2 * half[idx]], -1)
   depth = z[idx]
   leaf = _leaf_cover(boxes, depth, plant, cam, camera)
-  cover = _berry_cover(boxes, depth, np.ones(len(idx), bool))
-  occluded = (leaf >= leaf_occlusion) | (cover.max(1, initial=0.0) >= berry_occlusion)
-  occluding = (cover >= berry_occlusion).any(0)
-  code = np.where(occluded & occluding, OCCLUDED_OCCLUDING,
-                  np.where(occluded, OCCLUDED, np.where(occluding, OCCLUDING, NEITHER)))
-  code = np.where(ripe[idx], code, UNKNOWN_OCCLUSION)
+  code = occlusion_codes(berry_cover(boxes, depth), leaf, ripe[idx],
+                         leaf_occlusion=leaf_occlusion, berry_occlusion=berry_occlusion)
   scene = Scene(file_name=name, width=camera.width, height=camera.height, boxes=boxes,
                 ripe=ripe[idx], occlusion=code, order=np.zeros(len(idx), np.int64), depth=depth)
   return Observation(scene=scene, berry_index=idx, depth=depth, leaf_cover=leaf,

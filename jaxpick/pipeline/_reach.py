@@ -20,7 +20,7 @@ import numpy as np
 
 from jaxpick import promp
 from jaxpick.promp import DEFAULT_COND_NOISE, START_MARGIN, group_demos
-from jaxpick.sim import (Thresholds, approach_direction, goal_configuration, min_jerk,
+from jaxpick.sim import (Thresholds, approach_direction, best_sample, goal_configuration, min_jerk,
                          validate)
 from jaxpick.sim import PlantScene
 
@@ -230,13 +230,10 @@ def plan_reach(library: ProMPLibrary, berry, *, q_start, key: jax.Array,
   res = validate(trajs, np.repeat(goal[None], len(trajs), 0), scene=plant,
                            thresholds=thresholds, backend=backend, removed=removed).as_numpy()
   ok = res["success"] & finite
-  valid = np.flatnonzero(ok[1:]) + 1
-  if valid.size:
-    best = int(valid[np.argmin(res["final_distance"][valid])])
-  else:
-    best = 0
+  sample = int(best_sample(res["final_distance"][1:], ok[1:]))   # -1: no valid sample
+  best = sample + 1   # index into trajs (0 = the mean, the fallback when no sample is valid)
   return ReachPlan(berry=np.asarray(berry, np.float64), goal=goal, approach=a, q_goal=q_goal,
                    ik_residual=float(resid[0]), library_index=g, trajectory=trajs[best],
-                   success=bool(ok[best]) and valid.size > 0, num_valid=int(ok[1:].sum()),
-                   num_samples=int(num_samples), sample_index=best - 1 if valid.size else -1,
+                   success=sample >= 0 and bool(ok[best]), num_valid=int(ok[1:].sum()),
+                   num_samples=int(num_samples), sample_index=sample,
                    result=res, trajectories=trajs)

@@ -16,6 +16,17 @@ def plt():
   return pyplot
 
 
+def save(fig, path, *, dpi: int = 80) -> str:
+  """Lays out, writes (parent folders created) and closes a figure; returns the path."""
+  import pathlib
+  path = pathlib.Path(path)
+  path.parent.mkdir(parents=True, exist_ok=True)
+  fig.tight_layout()
+  fig.savefig(path, dpi=dpi)
+  plt().close(fig)
+  return str(path)
+
+
 def fold_labels(c: np.ndarray, max_labels: int) -> tuple[np.ndarray, bool]:
   """Folds rows / columns ``>= max_labels`` of a count matrix into the last kept one.
 
@@ -67,6 +78,4 @@ def correspondence_heatmap(c: np.ndarray, path: str | os.PathLike, *, title: str
         ax.text(j, i, f"{c[i, j]:.0f}", ha="center", va="center", fontsize=7,
                 color="black" if c[i, j] > 0.6 * top else "white")
   ax.set_title(title, fontsize=8)
-  fig.tight_layout()
-  fig.savefig(path)
-  p.close(fig)
+  save(fig, path, dpi=110)

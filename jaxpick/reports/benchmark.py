@@ -19,6 +19,7 @@ import jax
 import numpy as np
 
 from jaxpick import sim
+from jaxpick.reports import _plots
 from jaxpick.pipeline import BENCHMARK_METRICS as METRICS
 from jaxpick.pipeline import (BenchmarkConfig, fit_library, gat_scheduler, harvest_physical,
                               heuristic_scheduler, paired_difference, random_scheduler, summarize)
@@ -211,9 +212,7 @@ def format_table(rep: dict) -> str:
 def plot_benchmark(rep: dict, out_dir) -> list[str]:
   """Two PNGs: the mean yield / damage per run with 95 % CIs, and the paired yield
   differences against min-max."""
-  import matplotlib
-  matplotlib.use("Agg")
-  import matplotlib.pyplot as plt
+  plt = _plots.plt()
   s = rep["summary"]
   runs = sorted(s, key=lambda r: (r == "oracle", r.split("/")[-1], r))
   out = pathlib.Path(out_dir)
@@ -230,11 +229,7 @@ def plot_benchmark(rep: dict, out_dir) -> list[str]:
     ax.set_title(f"{m} per plant (mean, 95 % CI)")
   fig.suptitle(f"physical harvest benchmark, {rep['n_plants']} plants "
                "(blue Pick-One, orange Pick-All, purple oracle)")
-  fig.tight_layout()
-  p = out / "benchmark_metrics.png"
-  fig.savefig(p, dpi=80)
-  plt.close(fig)
-  paths.append(str(p))
+  paths.append(_plots.save(fig, out / "benchmark_metrics.png"))
   diffs = [(r, s[r]["diff_vs_min_max"]["yield"]) for r in runs if "diff_vs_min_max" in s[r]]
   if diffs:
     fig, ax = plt.subplots(figsize=(7, 4.5))
@@ -245,11 +240,7 @@ def plot_benchmark(rep: dict, out_dir) -> list[str]:
     ax.set_yticks(range(len(diffs)), [r for r, _ in diffs])
     ax.set_xlabel("yield - min-max (same mode), berries per plant; red: CI excludes 0")
     ax.set_title("paired yield differences, 95 % CI")
-    fig.tight_layout()
-    p = out / "benchmark_diffs.png"
-    fig.savefig(p, dpi=80)
-    plt.close(fig)
-    paths.append(str(p))
+    paths.append(_plots.save(fig, out / "benchmark_diffs.png"))
   return paths
 
 

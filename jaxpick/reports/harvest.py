@@ -18,6 +18,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxpick.reports import _plots
 from jaxpick.pipeline import (MODES, HarvestResult, ProMPLibrary, fit_library, gat_scheduler,
                               harvest, heuristic_scheduler)
 from jaxpick.sim import load_or_make_demos
@@ -35,9 +36,7 @@ def plot_harvest(result: HarvestResult, plant, path: str | os.PathLike, *,
   Returns:
     The path written (PNG).
   """
-  import matplotlib
-  matplotlib.use("Agg")
-  import matplotlib.pyplot as plt
+  plt = _plots.plt()
 
   from jaxpick.data.render import draw_scene
   from jaxpick.sim import forward_kinematics
@@ -75,12 +74,7 @@ def plot_harvest(result: HarvestResult, plant, path: str | os.PathLike, *,
   ax3.legend(loc="upper left")
   if title:
     fig.suptitle(title)
-  fig.tight_layout()
-  path = pathlib.Path(path)
-  path.parent.mkdir(parents=True, exist_ok=True)
-  fig.savefig(path, dpi=80)
-  plt.close(fig)
-  return str(path)
+  return _plots.save(fig, path)
 
 
 def harvest_report(out_dir="runs/harvest", *, demos=None, library: ProMPLibrary | None = None,

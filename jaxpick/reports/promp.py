@@ -33,6 +33,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxpick import promp as _promp
+from jaxpick.reports import _plots
+from jaxpick.sim import best_sample
 from jaxpick.promp import (DEFAULT_COND_NOISE, PANDA_Q_MAX, PANDA_Q_MIN, START_MARGIN,
                            WeightDistribution, basis_functions, basis_matrix, basis_matrix_np,
                            condition, fit_weight_distribution, fit_weights, gaussian_kl,
@@ -365,9 +367,11 @@ def _validate(full, index, targets, validate_fn, key, num_samples, num_steps,
       "success_rate_samples": float(un[:, 1:].mean()),
       "success_rate_per_target": [float(x) for x in un[:, 1:].mean(1)],
       "targets_with_a_successful_sample": float(np.mean(un.any(1))),
-      "best_sample_index": [int(x) for x in np.argmax(un_score, axis=1)]})
+      # the highest score, valid or not (best_sample_valid says which are)
+      "best_sample_index": [int(x) for x in best_sample(-un_score, np.ones(un.shape, bool))]})
   if goal_config_fn is not None:
     cd, cd_score = succ[:, s:] & finite, np.where(finite, score[:, s:], -np.inf)
+    cd_best = best_sample(-cd_score[:, 1:], np.ones(cd[:, 1:].shape, bool))
     rep["goal_conditioned"] = {
         "noise_rad2": DEFAULT_COND_NOISE,
         "success_rate_mean_trajectory": float(cd[:, 0].mean()),
@@ -375,9 +379,8 @@ def _validate(full, index, targets, validate_fn, key, num_samples, num_steps,
         "success_rate_per_target": [float(x) for x in cd[:, 1:].mean(1)],
         "targets_with_a_successful_sample": float(np.mean(cd[:, 1:].any(1))),
         # Index into the conditioned samples (0 .. S-1) of the best one per target.
-        "best_sample_index": [int(x) for x in np.argmax(cd_score[:, 1:], axis=1)],
-        "best_sample_valid": [bool(cd[i, 1 + j]) for i, j in
-                              enumerate(np.argmax(cd_score[:, 1:], axis=1))]}
+        "best_sample_index": [int(x) for x in cd_best],
+        "best_sample_valid": [bool(cd[i, 1 + j]) for i, j in enumerate(cd_best)]}
   return rep
 
 
@@ -463,15 +466,8 @@ def lab_pseudo_demos(records, *, key: jax.Array, n_per_target: int = 10, t_min: 
 # Plots (host side, matplotlib Agg).
 
 
-def _plt():
-  import matplotlib
-  matplotlib.use("Agg")
-  import matplotlib.pyplot as plt
-  return plt
-
-
 def _plot_lab_fans(out_dir, traj, sd, ys, names, which=(0, 10, 40, 80)):
-  plt = _plt()
+  plt = _plots.plt()
   which = [i for i in which if i < len(traj)]
   fig, axes = plt.subplots(len(which), 7, figsize=(21, 2.6 * len(which)), squeeze=False)
   z = np.linspace(0, 1, traj.shape[1])
@@ -492,15 +488,11 @@ def _plot_lab_fans(out_dir, traj, sd, ys, names, which=(0, 10, 40, 80)):
       if r == len(which) - 1:
         ax.set_xlabel("phase z")
   fig.suptitle("Lab ProMPs (joint space): mean +- 2 sigma, 20 samples (grey), joint limits (red)")
-  fig.tight_layout()
-  path = pathlib.Path(out_dir) / "promp_lab_fans.png"
-  fig.savefig(path, dpi=80)
-  plt.close(fig)
-  return str(path)
+  return _plots.save(fig, pathlib.Path(out_dir) / "promp_lab_fans.png")
 
 
 def _plot_demo_set(out_dir, name, q_grid, mask, full, blk, ll_f, ll_b, ok, num_steps):
-  plt = _plt()
+  plt = _plots.plt()
   phi = basis_matrix(num_steps)
   g = 0
   mean = np.asarray(trajectory_mean(jax.tree.map(lambda x: x[g], full), phi))
@@ -518,10 +510,7 @@ def _plot_demo_set(out_dir, name, q_grid, mask, full, blk, ll_f, ll_b, ok, num_s
     ax.set_title(JOINT_NAMES[j])
     ax.set_xlabel("phase z")
   fig.suptitle(f"{name}: target 0, demos (grey) and the joint-coupled ProMP mean +- 2 sigma")
-  fig.tight_layout()
-  p1 = pathlib.Path(out_dir) / f"promp_{name}_fan.png"
-  fig.savefig(p1, dpi=80)
-  plt.close(fig)
+  p1 = _plots.save(fig, pathlib.Path(out_dir) / f"promp_{name}_fan.png")
   fig, ax = plt.subplots(figsize=(5, 4))
   lf, lb = np.asarray(ll_f)[ok], np.asarray(ll_b)[ok]
   fin = np.isfinite(lf) & np.isfinite(lb)
@@ -534,11 +523,8 @@ def _plot_demo_set(out_dir, name, q_grid, mask, full, blk, ll_f, ll_b, ok, num_s
   ax.set_xlabel("held-out log-lik (sum of per-step marginals), per-DoF")
   ax.set_ylabel("held-out log-lik, joint-coupled")
   ax.set_title(f"{name}: joint coupling (leave-one-out)")
-  fig.tight_layout()
-  p2 = pathlib.Path(out_dir) / f"promp_{name}_coupling.png"
-  fig.savefig(p2, dpi=80)
-  plt.close(fig)
-  return [str(p1), str(p2)]
+  p2 = _plots.save(fig, pathlib.Path(out_dir) / f"promp_{name}_coupling.png")
+  return [p1, p2]
 
 
 # ----------------------------------------------------------------------------------------

@@ -50,6 +50,4 @@ def plot_cluster(demos: dict, cluster_id: int, path: str, every: int = 10) -> No
   axes[0].set_title(f"cluster {cluster_id}, side view: arm capsules at home (grey), at a goal (blue)")
   axes[1].set_title(f"top view: tcp paths of every {every}th demonstration (orange)")
   axes[0].legend(loc="lower left", fontsize=8)
-  fig.tight_layout()
-  fig.savefig(path, dpi=110)
-  plt.close(fig)
+  _plots.save(fig, path, dpi=110)

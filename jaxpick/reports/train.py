@@ -17,6 +17,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from jaxpick.data import OCCLUSION_NAMES, Scene
+from jaxpick.reports import _plots
 from jaxpick.reports._plots import correspondence_heatmap, plt
 from jaxpick.schedule import heuristic_ranks, order_metrics
 
@@ -36,9 +37,7 @@ def plot_curves(history: Sequence[dict], path: str | os.PathLike) -> None:
   ax[1].set_xlabel("epoch")
   ax[1].set_title("holdout (part of train, used for early stopping)")
   ax[1].legend()
-  fig.tight_layout()
-  fig.savefig(path, dpi=110)
-  p.close(fig)
+  _plots.save(fig, path, dpi=110)
 
 
 def first_pick_confusion(ranks: Sequence[np.ndarray], scenes: Sequence[Scene]) -> np.ndarray:

@@ -25,11 +25,9 @@ import os
 import numpy as np
 
 from jaxpick.data import OCCLUSION_NAMES, UNKNOWN_OCCLUSION, DatasetError, Scene, load_via
-from jaxpick.data import NEITHER, OCCLUDED, OCCLUDED_OCCLUDING, OCCLUDING
-from jaxpick.data import read_json
+from jaxpick.data import berry_cover, occlusion_codes, read_json
 
 AUTO_OCCLUSION = -2          # "ripe:auto": filled in from boxes and depths
-BERRY_OCCLUSION = 0.45       # the rule of jaxpick.pipeline.observe
 DEFAULT_SCORE_THRESHOLD = 0.5
 DEFAULT_NMS_IOU = 0.5
 
@@ -172,20 +170,7 @@ def fill_occlusion(det: Detections, depths) -> Detections:
   auto = det.occlusion == AUTO_OCCLUSION
   if not auto.any():
     return det
-  b = det.boxes
-  z = np.where(np.isfinite(depths), depths, np.inf)
-  ix = (np.minimum(b[:, None, 0] + b[:, None, 2], b[None, :, 0] + b[None, :, 2])
-        - np.maximum(b[:, None, 0], b[None, :, 0]))
-  iy = (np.minimum(b[:, None, 1] + b[:, None, 3], b[None, :, 1] + b[None, :, 3])
-        - np.maximum(b[:, None, 1], b[None, :, 1]))
-  inter = np.clip(ix, 0, None) * np.clip(iy, 0, None)
-  cover = inter / np.maximum(b[None, :, 2] * b[None, :, 3], 1e-12)  # [i, j]: i covers j
-  front = z[:, None] < z[None, :]
-  cov = np.where(front & ~np.eye(det.n, dtype=bool), cover, 0.0)
-  occluded = (cov >= BERRY_OCCLUSION).any(0)
-  occluding = (cov >= BERRY_OCCLUSION).any(1)
-  code = np.where(occluded & occluding, OCCLUDED_OCCLUDING,
-                  np.where(occluded, OCCLUDED, np.where(occluding, OCCLUDING, NEITHER)))
+  code = occlusion_codes(berry_cover(det.boxes, depths))
   occ = np.where(auto, code, det.occlusion)
   return dataclasses.replace(det, occlusion=occ.astype(np.int64))
 

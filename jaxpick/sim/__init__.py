@@ -44,7 +44,8 @@ from jaxpick.sim._plants import (REAL_OCCLUSION_COUNTS, REAL_RIPE_HIST, REAL_SPA
 from jaxpick.sim._rollout import rollout_mujoco
 from jaxpick.sim._scene import N_CLUSTERS, PlantScene, make_cluster, scene_xml
 from jaxpick.sim._validate import (Thresholds, ValidationResult, group_success_rate,
-                                   kinematic_check, select_best, validate)
+                                   best_sample, kinematic_check, resolve_backend, select_best,
+                                   validate)
 
 __all__ = [
     "EE_NAME", "HOME_Q", "ModelNotFoundError", "arm_xml", "joint_limits", "load_model",
@@ -52,7 +53,7 @@ __all__ = [
     "ik_one", "goal_configuration", "PlantScene", "make_cluster", "scene_xml", "CameraParams",
     "camera_pose",
     "box_to_target", "project", "make_demos", "save_demos", "load_demos", "check_demos", "load_or_make_demos",
-    "min_jerk", "validate", "kinematic_check", "select_best", "group_success_rate", "Thresholds",
+    "min_jerk", "validate", "kinematic_check", "select_best", "best_sample", "resolve_backend", "group_success_rate", "Thresholds",
     "ValidationResult",
     "rollout_mujoco", "VELOCITY_LIMITS", "ACCELERATION_LIMITS", "TORQUE_LIMITS", "CONTROL_DT",
     "JOINT_NAMES",

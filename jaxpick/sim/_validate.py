@@ -312,6 +312,30 @@ def kinematic_check(trajectories, targets, *, scene: _scene.PlantScene | None = 
   return _run_sharded(fn, traj, tg, env_keep=keep)
 
 
+def best_sample(cost, valid=None) -> np.ndarray:
+  """Index of the lowest-cost valid sample along the last axis; -1 where none is valid.
+
+  The one rule by which jaxpick picks "the best sample": the reach planner
+  (:func:`jaxpick.pipeline.plan_reach`), :func:`select_best` and the ProMP report use it. Ties
+  go to the first index (as ``np.argmin``).
+
+  Args:
+    cost: ``(..., S)`` lower is better (NaN counts as invalid).
+    valid: ``(..., S)`` bool (default: every finite cost).
+
+  Returns:
+    ``(...)`` int index into the last axis.
+  """
+  cost = np.asarray(cost, np.float64)
+  ok = np.isfinite(cost) if valid is None else np.asarray(valid, bool) & ~np.isnan(cost)
+  if ok.shape != cost.shape:
+    raise ValueError(f"best_sample: valid {ok.shape} must match cost {cost.shape}")
+  if cost.shape[-1] == 0:
+    return np.full(cost.shape[:-1], -1)
+  c = np.where(ok, cost, np.inf)
+  return np.where(ok.any(-1), np.argmin(c, axis=-1), -1)
+
+
 def select_best(result: ValidationResult, groups, cost=None) -> np.ndarray:
   """Index of the best valid sample of each group (e.g. each target berry).
 
@@ -321,7 +345,8 @@ def select_best(result: ValidationResult, groups, cost=None) -> np.ndarray:
     cost: (N,) lower is better (default: ``final_distance``).
 
   Returns:
-    (G,) int index into the N samples, -1 where a group has no valid sample.
+    (G,) int index into the N samples, -1 where a group has no valid sample
+    (:func:`best_sample` within each group).
   """
   groups = np.asarray(groups)
   ok = np.asarray(result.success)
@@ -330,11 +355,10 @@ def select_best(result: ValidationResult, groups, cost=None) -> np.ndarray:
   cost = np.asarray(result.final_distance if cost is None else cost, np.float64)
   n_groups = int(groups.max()) + 1 if groups.size else 0
   best = np.full(n_groups, -1)
-  c = np.where(ok, cost, np.inf)
   for g in range(n_groups):
-    idx = np.flatnonzero((groups == g) & ok)
-    if idx.size:
-      best[g] = idx[np.argmin(c[idx])]
+    idx = np.flatnonzero(groups == g)
+    j = int(best_sample(cost[idx], ok[idx]))
+    best[g] = idx[j] if j >= 0 else -1
   return best
 
 

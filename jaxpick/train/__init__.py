@@ -2,7 +2,7 @@
 
 from jaxpick.train._checkpoint import CheckpointError, RunCheckpoints, read_config
 from jaxpick.train._config import (CONFIG_DIR, FIELDS, ConfigError, FieldSpec, TrainConfig,
-                                   config_from_dict, load_config)
+                                   config_from_dict, load_config, read_config_file)
 from jaxpick.train._evaluate import baseline_metrics, ranks_from_scores, scheduler_metrics
 from jaxpick.train._loop import (ensemble_scores, epoch_order, evaluate, member_dirs,
                                  split_holdout, train_and_evaluate, train_ensemble)
@@ -25,7 +25,7 @@ __all__ = [
     "RankerConfig", "fit_ranker", "lightgbm_available", "ranker_ranks", "decode",
     "train_members", "ABLATIONS", "ablation_table", "cross_validate", "evaluate_sequential", "format_cv", "format_split", "predict_sequential",
     "restore_sequential", "sequential_scheduler", "train_sequential", "train_sequential_run", "training_scenes",
-    "CheckpointError", "ConfigError", "CONFIG_DIR", "FIELDS", "FieldSpec", "RunCheckpoints",
+    "CheckpointError", "ConfigError", "read_config_file", "CONFIG_DIR", "FIELDS", "FieldSpec", "RunCheckpoints",
     "TrainConfig", "TrainState", "baseline_metrics",
     "config_from_dict", "create_optimizer", "epoch_order", "eval_step", "evaluate",
     "evaluate_checkpoint", "format_report", "seed_sweep", "train_ensemble", "ensemble_scores", "member_dirs", "restore_params", "data_parallel_train_step", "make_mesh",

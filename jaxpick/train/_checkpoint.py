@@ -143,16 +143,11 @@ def read_config(checkpoint_dir: str | os.PathLike) -> dict[str, Any]:
   Raises:
     CheckpointError: no or unreadable config.json.
   """
+  from jaxpick.train._config import read_config_file
   p = pathlib.Path(checkpoint_dir)
   for c in (p / "config.json", p / "checkpoints" / "config.json", p.parent / "config.json"):
     if c.exists():
-      try:
-        d = json.loads(c.read_text(encoding="utf-8"))
-      except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise CheckpointError(f"{c}: unreadable config ({e})") from e
-      if not isinstance(d, dict):
-        raise CheckpointError(f"{c}: the config is not a JSON object")
-      return d
+      return read_config_file(c, error=CheckpointError, shipped=False, what="the config")[0]
   raise CheckpointError(f"{p}: no config.json found (is this a jaxpick training work dir?)")
 
 

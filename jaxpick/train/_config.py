@@ -12,7 +12,7 @@ import pathlib
 from typing import Any
 
 from jaxpick.graphs import DEFAULT_STEP_FEATURES, GraphConfig, StepConfig
-from jaxpick.models import GATScheduler, LossConfig, StepGAT
+from jaxpick.models import GATHyperparams, GATScheduler, LossConfig, StepGAT, hparams_of
 
 
 def _config_dir() -> pathlib.Path:
@@ -42,7 +42,7 @@ class ConfigError(ValueError):
 
 
 @dataclasses.dataclass(frozen=True)
-class TrainConfig:
+class TrainConfig(GATHyperparams):
   """Everything a training run depends on (written as JSON beside its checkpoints).
 
   Data: ``train_instances``/``train_unripe`` and ``val_instances``/``val_unripe`` are COCO
@@ -63,20 +63,7 @@ class TrainConfig:
   topology: str = "full"
   k: int = 3
   edge_scale: str = "diagonal"
-  # model
-  head: str = "pick"
-  hidden: int = 16
-  heads: int = 4
-  num_layers: int = 2
-  num_classes: int = 5
-  dropout: float = 0.1
-  attention_dropout: float = 0.0
-  self_loops: bool = True
-  use_edge_features: bool = True
-  v2: bool = False
-  head_alpha: float = 0.01
-  head_beta: float = 1.0
-  residual: bool = True
+  # model: the fields of jaxpick.models.GATHyperparams (inherited, with their defaults)
   # loss
   pos_weight: float = 1.0
   first_two_positive: bool = False
@@ -131,21 +118,14 @@ class TrainConfig:
     from jaxpick.models import HEADS
     if self.head not in HEADS:
       raise ValueError(f"unknown head {self.head!r}; known: {HEADS}")
-    return GATScheduler(
-        head=self.head, hidden=self.hidden, heads=self.heads, num_layers=self.num_layers,
-        num_classes=self.num_classes, dropout=self.dropout,
-        attention_dropout=self.attention_dropout, add_self_loops=self.self_loops,
-        use_edge_features=self.use_edge_features, v2=self.v2, head_alpha=self.head_alpha,
-        head_beta=self.head_beta, residual=self.residual)
+    return GATScheduler(hp=hparams_of(self))
 
   def step_config(self) -> StepConfig:
     return StepConfig(features=self.step_features, edge_features=self.edge_features,
                       context=self.context_nodes, unripe=self.unripe_nodes)
 
   def step_model(self) -> StepGAT:
-    return StepGAT(hidden=self.hidden, heads=self.heads, num_layers=self.num_layers,
-                   dropout=self.dropout, attention_dropout=self.attention_dropout, v2=self.v2,
-                   self_loops=self.self_loops, use_edge_features=self.use_edge_features)
+    return StepGAT(hp=hparams_of(self))
 
   def loss_config(self) -> LossConfig:
     return LossConfig(head=self.head, pos_weight=self.pos_weight,
@@ -363,6 +343,36 @@ def _check_layers(sequential: bool, num_layers: int, source: str) -> None:
                       "the static GAT (0 and 1 only with sequential=true)")
 
 
+def read_config_file(path: str | os.PathLike, *, error: type[Exception] = ConfigError,
+                     shipped: bool = True, what: str = "a config file") -> tuple[dict, str]:
+  """The JSON object of a config file and the file's name (its ``_comment`` key dropped).
+
+  Args:
+    path: a file, or (``shipped``) the name of one shipped in ``configs/``.
+    error: the exception raised (``ConfigError``; a checkpoint reader passes its own).
+    shipped: also look in :data:`CONFIG_DIR`.
+    what: how the file is named in the messages.
+
+  Raises:
+    error: no such file, unreadable, not JSON, or not one JSON object; one line naming it.
+  """
+  p = pathlib.Path(path)
+  if shipped and not p.exists() and (CONFIG_DIR / p).exists():
+    p = CONFIG_DIR / p
+  if not p.is_file():
+    names = ", ".join(sorted(c.name for c in CONFIG_DIR.glob("*.json")))
+    raise error(f"{p}: config file not found" + (f" (shipped configs: {names or 'none'})"
+                                                  if shipped else ""))
+  try:
+    d = json.loads(p.read_text(encoding="utf-8"))
+  except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+    raise error(f"{p}: cannot read config ({e})") from e
+  if not isinstance(d, dict):
+    raise error(f"{p}: {what} holds one JSON object, got {type(d).__name__}")
+  d.pop("_comment", None)
+  return d, str(p)
+
+
 def load_config(path: str | os.PathLike | None = DEFAULT_CONFIG,
                 overrides: list[str] | tuple[str, ...] = ()) -> TrainConfig:
   """Reads a JSON config file and applies ``key=value`` overrides.
@@ -382,20 +392,7 @@ def load_config(path: str | os.PathLike | None = DEFAULT_CONFIG,
   d: dict[str, Any] = {}
   src = "TrainConfig defaults"
   if path is not None:
-    p = pathlib.Path(path)
-    if not p.exists() and (CONFIG_DIR / p).exists():
-      p = CONFIG_DIR / p
-    if not p.is_file():
-      shipped = ", ".join(sorted(c.name for c in CONFIG_DIR.glob("*.json")))
-      raise ConfigError(f"{p}: config file not found (shipped configs: {shipped or 'none'})")
-    try:
-      d = json.loads(p.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
-      raise ConfigError(f"{p}: cannot read config ({e})") from e
-    if not isinstance(d, dict):
-      raise ConfigError(f"{p}: a config file holds one JSON object, got {type(d).__name__}")
-    d.pop("_comment", None)
-    src = str(p)
+    d, src = read_config_file(path)
   sources = {}
   for o in overrides:
     if not isinstance(o, str) or "=" not in o:

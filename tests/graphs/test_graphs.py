@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 from jaxpick.data import Scene
 from jaxpick.graphs import (TOPOLOGIES, Budget, GraphConfig, batches, budget_for, pad_batch,
                             polygon_sides, scene_to_graph, scenes_to_graphs, undirected_edges)
-from jaxpick.models import GATScheduler
+from jaxpick.models import SOURCE_HPARAMS, GATScheduler
 
 ALL_FEATURES = ("box", "center", "occlusion", "leaf", "ripe", "occ_onehot", "min_dist",
                 "min_dist_rank", "n_ripe", "easiness", "minmax_rank")
@@ -102,8 +102,9 @@ def test_polygon_takes_shortest_edges_first():
 
 
 def _model(head="pick", edge=True, loops=True):
-  return GATScheduler(head=head, hidden=4, heads=2, dropout=0.0, use_edge_features=edge,
-                      add_self_loops=loops, residual=True)
+  return GATScheduler(hp=SOURCE_HPARAMS.replace(
+      head=head, hidden=4, heads=2, dropout=0.0, use_edge_features=edge, self_loops=loops,
+      residual=True))
 
 
 @functools.lru_cache(maxsize=None)

@@ -7,7 +7,7 @@ import pytest
 from jaxpick.data import synthetic
 from jaxpick.graphs import (DESCRIPTOR_DIM, GraphConfig, box_crops, budget_for, colour_descriptor,
                             pad_batch, scene_patches, scenes_to_graphs, to_device)
-from jaxpick.models import GATScheduler, LossConfig
+from jaxpick.models import SOURCE_HPARAMS, GATScheduler, LossConfig
 from jaxpick.train import create_optimizer, init_state, train_step
 
 
@@ -53,7 +53,8 @@ def test_descriptor_as_node_feature_and_cnn_trains_jointly(synth):
   graphs = scenes_to_graphs(scenes, GraphConfig(features=("box",)), crops=crops)
   assert graphs[0].nodes["crops"].shape[1:] == (8, 8, 3)
   batch = to_device(pad_batch(graphs, budget_for(graphs, len(graphs))))
-  model = GATScheduler(head="pick", hidden=4, heads=2, cnn_features=4, dropout=0.0)
+  model = GATScheduler(hp=SOURCE_HPARAMS.replace(head="pick", hidden=4, heads=2, dropout=0.0),
+                       cnn_features=4)
   lcfg = LossConfig(head="pick")
   tx = create_optimizer(learning_rate=3e-2, schedule="constant", total_steps=30)
   state = init_state(model, tx, batch, key=jax.random.key(0))

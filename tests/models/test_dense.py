@@ -6,7 +6,7 @@ import pytest
 
 from jaxpick.graphs import GraphConfig, budget_for, pad_batch, scenes_to_graphs
 from jaxpick.data import Scene
-from jaxpick.models import DenseGATScheduler, GATScheduler, dense_from_graphs
+from jaxpick.models import SOURCE_HPARAMS, DenseGATScheduler, GATScheduler, dense_from_graphs
 
 ALL_FEATURES = ("box", "center", "occlusion", "leaf", "ripe", "occ_onehot", "min_dist",
                 "min_dist_rank", "n_ripe", "easiness", "minmax_rank")
@@ -29,10 +29,10 @@ def test_dense_equals_segment(topology, loops, edge_feats):
   rng = np.random.default_rng(7)
   graphs = scenes_to_graphs([random_scene(rng, name=f"s{i}") for i in range(6)],
                             GraphConfig(features=ALL_FEATURES, topology=topology, k=2))
-  kw = dict(head="order_class", hidden=4, heads=3, add_self_loops=loops,
+  kw = dict(head="order_class", hidden=4, heads=3, self_loops=loops,
             use_edge_features=edge_feats, residual=True)
-  seg = GATScheduler(**kw)
-  den = DenseGATScheduler(**kw)
+  seg = GATScheduler(hp=SOURCE_HPARAMS.replace(**kw))
+  den = DenseGATScheduler(hp=SOURCE_HPARAMS.replace(**kw))
   batch = pad_batch(graphs, budget_for(graphs, 6))
   params = seg.init(jax.random.key(0), batch)["params"]
   want = np.asarray(seg.apply({"params": params}, batch))

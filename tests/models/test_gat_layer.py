@@ -100,15 +100,19 @@ def test_matches_dense_reference(g, heads, features, concat, self_loops, v2):
   np.testing.assert_allclose(np.asarray(got), want, rtol=1e-5, atol=1e-5)
 
 
-def test_jit_equals_eager(maybe_jit, key):
+def test_eager_and_jit_both_match_the_dense_reference(maybe_jit, key):
+  """Eager and jitted ``apply`` each against the float64 loop reference (not each other)."""
   x = jax.random.normal(key, (5, 3))
   s = jnp.array([0, 1, 2, 3, 4, 0], jnp.int32)
   r = jnp.array([1, 2, 3, 4, 0, 2], jnp.int32)
-  e = jnp.linspace(0, 1, 6)[:, None]
+  e = jnp.linspace(0, 1, 6, dtype=jnp.float32)[:, None]
   layer = GATConv(4, heads=2)
   params = layer.init(key, x, s, r, e)
   f = maybe_jit(lambda p: layer.apply(p, x, s, r, e))
-  np.testing.assert_allclose(f(params), layer.apply(params, x, s, r, e), rtol=1e-6, atol=1e-6)
+  want = reference_gat(params["params"], x, np.asarray(s), np.asarray(r), np.asarray(e),
+                       np.ones(6, bool), heads=2, features=4, concat=True, self_loops=True,
+                       v2=False)
+  np.testing.assert_allclose(np.asarray(f(params)), want, rtol=1e-5, atol=1e-5)
 
 
 def test_empty_segments_and_padding_give_zeros_not_nan(key):

@@ -16,7 +16,8 @@ import pytest
 from jaxpick._paths import data_path
 from jaxpick.graphs import BIGI_DISTANCE_SCALE, Budget, pad_batch, undirected_edges
 from jaxpick.schedule import pairwise_box_distance
-from jaxpick.models import (GATConv, GATScheduler, load_pyg_checkpoint, scheduler_params_from_pyg)
+from jaxpick.models import (SOURCE_HPARAMS, GATConv, GATScheduler, load_pyg_checkpoint,
+                            scheduler_params_from_pyg)
 
 BIGI = data_path("bigi_gat", required=False)
 CHECKPOINTS = ("model_best_sched.pth", "model_20230224_132115.pth")
@@ -110,7 +111,7 @@ def test_checkpoint_matches_pyg(name):
     want = net(b.x, b.edge_index, b.edge_attr).numpy()[:, 0]
 
   params = scheduler_params_from_pyg(state)
-  model = GATScheduler(head="first", hidden=8, heads=5)
+  model = GATScheduler(hp=SOURCE_HPARAMS.replace(head="first", hidden=8, heads=5))
   n = sum(int(g.n_node[0]) for g in graphs)
   e = sum(int(g.n_edge[0]) for g in graphs)
   batch = pad_batch(graphs, Budget(n + 7, e + 5, len(graphs) + 3))

@@ -167,9 +167,10 @@ def test_harvest_report_writes_json_and_pictures(tmp_path, library):
   on_disk = json.loads((tmp_path / "report.json").read_text())
   assert on_disk["table"] == rep["table"]
   row = rep["table"]["min_max/pick_all"]
-  assert row["ripe"] == 20 and row["attempts"] == 20 and 0 <= row["picked"] <= 20
+  assert row["ripe"] == 20 and row["attempts"] == 20
   picks = rep["runs"]["min_max/pick_all"]["0"]["picks"]
   assert len(picks) == 20 and {p["berry"] for p in picks} == set(range(20))
+  assert row["picked"] == sum(bool(p["picked"]) for p in picks)   # the table counts the picks
   assert (tmp_path / "harvest_min_max_pick_all.png").stat().st_size > 10_000
   text = report.format_harvest_report(rep)
   assert "min_max/pick_all" in text and f"{row['picked']}/20" in text

@@ -15,6 +15,8 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from jaxpick import sim
 from jaxpick.sim import _demos, _rollout
@@ -204,3 +206,20 @@ def test_removed_berries_leave_the_collision_test_without_recompiling():
                                 np.asarray(same.min_clearance_plant))
   with pytest.raises(ValueError, match="removed"):
     sim.kinematic_check(q, goals, scene=plant, removed=[2])
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 3), st.integers(0, 6), st.integers(0, 10**6))
+def test_best_sample_is_the_lowest_cost_valid_sample(n_rows, n_samples, seed):
+  """Against a plain loop: the first index of the minimum cost among valid samples, else -1."""
+  rng = np.random.default_rng(seed)
+  cost = rng.integers(0, 4, (n_rows, n_samples)).astype(float)   # ties are frequent
+  valid = rng.uniform(size=cost.shape) < 0.6
+  got = sim.best_sample(cost, valid)
+  assert got.shape == (n_rows,)
+  for r in range(n_rows):
+    cand = [j for j in range(n_samples) if valid[r, j]]
+    want = min(cand, key=lambda j: (cost[r, j], j)) if cand else -1
+    assert got[r] == want
+  with pytest.raises(ValueError, match="must match"):
+    sim.best_sample(np.zeros((2, 3)), np.ones((2, 2), bool))

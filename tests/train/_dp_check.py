@@ -14,7 +14,7 @@ sys.path.insert(0, __file__.rsplit("/", 1)[0])
 from test_train import _scene  # noqa: E402
 
 from jaxpick.graphs import budget_for, pad_batch, scenes_to_graphs, to_device  # noqa: E402
-from jaxpick.models import GATScheduler, LossConfig  # noqa: E402
+from jaxpick.models import SOURCE_HPARAMS, GATScheduler, LossConfig  # noqa: E402
 from jaxpick.train import create_optimizer, init_state, train_step  # noqa: E402
 from jaxpick.train._parallel import (data_parallel_train_step, make_mesh, replicate, shard,  # noqa: E402
                                      stacked_batches)
@@ -27,7 +27,7 @@ def main():
   budget = budget_for(graphs, 4)
   out = {}
   for dropout in (0.3,):
-    model = GATScheduler(head="pick", hidden=4, heads=2, dropout=dropout)
+    model = GATScheduler(hp=SOURCE_HPARAMS.replace(head="pick", hidden=4, heads=2, dropout=dropout))
     lcfg = LossConfig(head="pick")
     # plain SGD: Adam normalises near-zero gradients, so summation-order round-off
     # (1e-9) could flip an update of size lr; SGD keeps differences at round-off level.
@@ -50,7 +50,7 @@ def main():
                                 "param_spec": spec,
                                 "batch_devices": len(shard(stacks[0], mesh).edges.devices())}
   # D = 1 on one device equals the plain train_step (no dropout)
-  model = GATScheduler(head="pick", hidden=4, heads=2, dropout=0.0)
+  model = GATScheduler(hp=SOURCE_HPARAMS.replace(head="pick", hidden=4, heads=2, dropout=0.0))
   s0 = init_state(model, tx, pad_batch(graphs[:1], budget), key=jax.random.key(0))
   mesh1 = make_mesh(jax.devices()[:1])
   b = next(iter(stacked_batches(graphs, budget, 1)))
@@ -70,8 +70,10 @@ def main():
   scenes = [_scene(rng, f"t{i}") for i in range(40)]
   with tempfile.TemporaryDirectory() as wd:
     rep = train_and_evaluate(cfg, wd, train_scenes=scenes[:30], val_scenes=scenes[30:])
+  from jaxpick.schedule import order_metrics
+  recomputed = order_metrics(rep["ranks"], [s.order for s in rep["scenes"]]).first_pick_accuracy
   out["loop"] = {"epochs_run": rep["epochs_run"], "acc": rep["gat"]["first_pick_accuracy"],
-                 "steps": rep["steps"]}
+                 "acc_recomputed": recomputed, "steps": rep["steps"]}
   print(json.dumps(out))
 
 
