@@ -26,15 +26,13 @@ import json
 import os
 import pathlib
 import platform
-import sys
 import time
 
-sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 
-import jax  # noqa: E402
-import numpy as np  # noqa: E402
+import jax
+import numpy as np
 
-from jaxpick import pipeline, sim  # noqa: E402
+from jaxpick import pipeline, sim
 
 
 def candidate_batch(plant_sim, library, n_cand: int, n_samp: int, num_steps: int, seed: int):

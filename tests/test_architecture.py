@@ -1,33 +1,92 @@
-"""Architecture rules that a reviewer would check by hand: enforced by parsing the imports."""
+"""Architecture rules that a reviewer would check by hand: enforced by parsing the imports.
+
+- Private stays private: ``jaxpick.<pkg>._mod`` (or a ``_name`` from any module of ``<pkg>``)
+  is imported only inside ``<pkg>``. The top-level helpers ``jaxpick._paths`` and
+  ``jaxpick._progress`` belong to the whole library.
+- Reports sit on top: only ``jaxpick.reports`` imports matplotlib, and nothing below the
+  command layer (``jaxpick.cli``) imports ``jaxpick.reports``.
+- Scripts stay thin: no ``sys.path`` edits.
+"""
 
 import ast
 import pathlib
 
 ROOT = pathlib.Path(__file__).resolve().parents[1] / "jaxpick"
+REPO = ROOT.parent
 
 
 def _imports(path):
   for node in ast.walk(ast.parse(path.read_text())):
-    if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("jaxpick"):
+    if isinstance(node, ast.ImportFrom) and node.module:
       yield node.lineno, node.module, [a.name for a in node.names]
     elif isinstance(node, ast.Import):
       for a in node.names:
-        if a.name.startswith("jaxpick"):
-          yield node.lineno, a.name, []
+        yield node.lineno, a.name, []
+
+
+def _package(f):
+  rel = f.relative_to(ROOT).parts
+  return rel[0] if len(rel) > 1 else None
 
 
 def test_no_private_module_import_crosses_a_package_boundary():
-  """``jaxpick.<pkg>._mod`` (or ``from jaxpick.<pkg> import _mod``) only inside ``<pkg>``."""
   bad = []
   for f in ROOT.rglob("*.py"):
-    rel = f.relative_to(ROOT).parts
-    own = rel[0] if len(rel) > 1 else None
+    own = _package(f)
     for line, module, names in _imports(f):
       parts = module.split(".")
-      if len(parts) < 2 or parts[1] == own:
+      if parts[0] != "jaxpick" or len(parts) < 2 or parts[1] == own:
         continue
-      private_module = len(parts) > 2 and parts[2].startswith("_") and not parts[2].startswith("__")
-      private_name = len(parts) == 2 and any(n.startswith("_") for n in names)
+      if parts[1] in ("_paths", "_progress"):
+        continue
+      private_module = any(p.startswith("_") and not p.startswith("__") for p in parts[1:])
+      private_name = any(n.startswith("_") and not n.startswith("__") for n in names)
       if private_module or private_name:
-        bad.append(f"{f.relative_to(ROOT.parent)}:{line} {module} {names}")
+        bad.append(f"{f.relative_to(REPO)}:{line} {module} {names}")
   assert not bad, "private imports across packages:\n" + "\n".join(bad)
+
+
+def test_reports_sit_on_top():
+  bad = []
+  for f in ROOT.rglob("*.py"):
+    own = _package(f)
+    for line, module, names in _imports(f):
+      if module.split(".")[0] == "matplotlib" and own != "reports":
+        bad.append(f"{f.relative_to(REPO)}:{line} imports matplotlib")
+      reports = module.startswith("jaxpick.reports") or (
+          module == "jaxpick" and "reports" in names)
+      if reports and own not in ("reports", "cli"):
+        bad.append(f"{f.relative_to(REPO)}:{line} imports {module} {names}")
+  assert not bad, "the core imports a report or matplotlib:\n" + "\n".join(bad)
+
+
+def test_the_rules_above_catch_what_they_should(tmp_path):
+  """The checks are not vacuous: a planted violation is found by the same parser."""
+  f = tmp_path / "x.py"
+  f.write_text("from jaxpick.data.synthetic import _berry_cover\nimport matplotlib.pyplot\n")
+  found = list(_imports(f))
+  assert (1, "jaxpick.data.synthetic", ["_berry_cover"]) in found
+  assert (2, "matplotlib.pyplot", []) in found
+
+
+def test_scripts_do_not_edit_sys_path():
+  bad = [f.name for d in ("scripts", "benchmarks") for f in (REPO / d).glob("*.py")
+         if "sys.path.insert" in f.read_text() or "sys.path.append" in f.read_text()]
+  assert not bad, f"scripts editing sys.path: {bad}"
+
+
+def test_no_attribute_reaches_into_a_private_module():
+  """``sim._model.X`` from outside ``sim`` is the same leak as importing ``jaxpick.sim._model``."""
+  import re
+  pkgs = {p.name for p in ROOT.iterdir() if (p / "__init__.py").exists()}
+  pat = re.compile(r"\b(" + "|".join(sorted(pkgs)) + r")\._[a-z]\w*")
+  bad = []
+  for f in list(ROOT.rglob("*.py")) + list((REPO / "scripts").glob("*.py")) + list(
+      (REPO / "benchmarks").glob("*.py")):
+    own = _package(f) if f.is_relative_to(ROOT) else None
+    for i, line in enumerate(f.read_text().splitlines(), 1):
+      code = line.split("#")[0]
+      for m in pat.finditer(code):
+        if m.group(1) != own and not code.lstrip().startswith(("from", "import")):
+          bad.append(f"{f.relative_to(REPO)}:{i} {m.group(0)}")
+  assert not bad, "private attributes used across packages:\n" + "\n".join(bad)

@@ -46,8 +46,3 @@ def run(argv=None) -> dict:
 
 
 main = command(run, "jaxpick-dataset")
-
-
-if __name__ == "__main__":
-  import sys
-  sys.exit(main())

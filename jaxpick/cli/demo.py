@@ -208,8 +208,3 @@ def run(argv=None) -> dict:
 
 
 main = command(run, "jaxpick-demo")
-
-
-if __name__ == "__main__":
-  import sys
-  sys.exit(main())

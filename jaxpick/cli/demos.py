@@ -2,7 +2,8 @@
 
   jaxpick-demos (or python scripts/make_demos.py) --out runs/demos
 
-writes ``runs/demos/demos.npz`` (format: ``jaxpick.sim._demos``; load with
+writes ``runs/demos/demos.npz`` and the resolved run config ``runs/demos/config.json``
+(defaults: ``configs/demos.json``; ``--config FILE``, ``--set KEY=VALUE``) (format: ``jaxpick.sim.make_demos``; load with
 ``jaxpick.sim.load_demos``).
 """
 
@@ -10,24 +11,29 @@ import pathlib
 import time
 
 from jaxpick.cli._common import command, make_parser, nonnegative_int, positive_int
+from jaxpick.cli._runconfig import config_parser, resolve, write_resolved
+
+CONFIG = "demos.json"   # the run config: every option's default (configs/demos.json)
 
 
-def parser():
+def _parser():
   ap = make_parser("jaxpick-demos", __doc__)
-  ap.add_argument("--out", default="runs/demos", help="output folder")
-  ap.add_argument("--seed", type=nonnegative_int, default=0, help="root seed")
-  ap.add_argument("--per-target", type=positive_int, default=10,
-                  help="demonstrations per target berry")
-  ap.add_argument("--berries", type=positive_int, default=20, help="berries per cluster")
-  ap.add_argument("--t-min", type=positive_int, default=150, help="shortest demo, steps")
-  ap.add_argument("--t-max", type=positive_int, default=300, help="longest demo, steps")
+  ap.add_argument("--out", help="output folder")
+  ap.add_argument("--seed", type=nonnegative_int, help="root seed")
+  ap.add_argument("--per-target", type=positive_int, help="demonstrations per target berry")
+  ap.add_argument("--berries", type=positive_int, help="berries per cluster")
+  ap.add_argument("--t-min", type=positive_int, help="shortest demo, steps")
+  ap.add_argument("--t-max", type=positive_int, help="longest demo, steps")
   ap.add_argument("--figure", help="also draw cluster 0 and its demonstrations to this .png")
   return ap
 
 
+def parser():
+  return config_parser(_parser, CONFIG)
+
+
 def run(argv=None) -> dict:
-  ap = parser()
-  args = ap.parse_args(argv)
+  args, ap, record = resolve(_parser, CONFIG, argv)
   if not 2 <= args.t_min <= args.t_max:
     ap.error(f"need 2 <= --t-min <= --t-max, got {args.t_min} and {args.t_max}")
   import jax
@@ -39,6 +45,7 @@ def run(argv=None) -> dict:
                          n_berries=args.berries, t_min=args.t_min, t_max=args.t_max)
   res = demos["ik_residual"]
   path = sim.save_demos(pathlib.Path(args.out) / "demos.npz", demos)
+  write_resolved(record, args.out)
   print(f"wrote {path}: {len(demos['q'])} demonstrations, T_max {demos['q'].shape[1]}, "
         f"lengths {demos['length'].min()}-{demos['length'].max()}, "
         f"IK residual max {res.max() * 1e3:.2g} mm (median {np.median(res) * 1e3:.2g} mm), "
@@ -51,8 +58,3 @@ def run(argv=None) -> dict:
 
 
 main = command(run, "jaxpick-demos")
-
-
-if __name__ == "__main__":
-  import sys
-  sys.exit(main())

@@ -69,8 +69,3 @@ def _sequential(args, scenes) -> dict:
 
 
 main = command(run, "jaxpick-eval")
-
-
-if __name__ == "__main__":
-  import sys
-  sys.exit(main())

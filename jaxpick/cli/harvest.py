@@ -14,61 +14,68 @@ scheduler (random, min-max, easiness and the GAT when a checkpoint is given or `
 exists) in both modes plus the oracle, on the benchmark plants (``jaxpick.sim.make_plant``,
 seeds 0..plants-1); writes ``<out>/plants_*.jsonl``, ``report.json``, ``table.md``, plots.
 
-Otherwise writes ``<out>/report.json`` and one picture per scheduler and mode (the first cluster); prints
-a table. The work is done by :func:`jaxpick.reports.harvest.harvest_report`.
+Otherwise writes ``<out>/report.json`` and one picture per scheduler and mode (the first
+cluster); prints a table. Both write the resolved run config ``<out>/config.json`` (defaults:
+``configs/harvest.json``; ``--config FILE``, ``--set KEY=VALUE``). The work is done by :func:`jaxpick.reports.harvest.harvest_report`.
 """
 
 import pathlib
 
 from jaxpick.cli._common import (command, make_parser, nonnegative_float, nonnegative_int,
                                  positive_int)
+from jaxpick.cli._runconfig import config_parser, resolve, write_resolved
+
+CONFIG = "harvest.json"   # the run config: every option's default (configs/harvest.json)
 
 
-def parser():
+def _parser():
   from jaxpick.reports.harvest import HEURISTICS
   ap = make_parser("jaxpick-harvest", __doc__)
-  ap.add_argument("--out", default="runs/harvest", help="output folder")
-  ap.add_argument("--clusters", type=nonnegative_int, nargs="+", default=[0, 1, 2, 3, 4],
+  ap.add_argument("--out", help="output folder")
+  ap.add_argument("--clusters", type=nonnegative_int, nargs="+",
                   help="simulated plants (make_cluster indices) to harvest")
-  ap.add_argument("--schedulers", nargs="+", default=list(HEURISTICS),
+  ap.add_argument("--schedulers", nargs="+",
                   help=f"heuristics, of {HEURISTICS}")
-  ap.add_argument("--gat", default=None, help="a trained GAT work dir (adds the 'gat' scheduler)")
-  ap.add_argument("--modes", nargs="+", default=["pick_one", "pick_all"],
+  ap.add_argument("--gat", help="a trained GAT work dir (adds the 'gat' scheduler)")
+  ap.add_argument("--modes", nargs="+",
                   choices=["pick_one", "pick_all"], help="harvest modes")
-  ap.add_argument("--demos", default=None, help="demonstration .npz (default: "
+  ap.add_argument("--demos", help="demonstration .npz (default: "
                   "runs/demos/demos.npz if it exists, else generated)")
-  ap.add_argument("--samples", type=positive_int, default=16, help="trajectories validated per reach")
-  ap.add_argument("--pixel-noise", type=nonnegative_float, default=2.0, help="detector noise, px")
-  ap.add_argument("--depth-noise", type=nonnegative_float, default=0.005, help="depth noise, m")
-  ap.add_argument("--view", default="look_at", choices=["look_at", "home"],
+  ap.add_argument("--samples", type=positive_int, help="trajectories validated per reach")
+  ap.add_argument("--pixel-noise", type=nonnegative_float, help="detector noise, px")
+  ap.add_argument("--depth-noise", type=nonnegative_float, help="depth noise, m")
+  ap.add_argument("--view", choices=["look_at", "home"],
                   help="camera pose of the observation")
-  ap.add_argument("--backend", default="auto", choices=["auto", "mjx", "mujoco"],
+  ap.add_argument("--backend", choices=["auto", "mjx", "mujoco"],
                   help="simulation backend of the validation (auto: MJX on an accelerator)")
-  ap.add_argument("--seed", type=nonnegative_int, default=0, help="root seed")
+  ap.add_argument("--seed", type=nonnegative_int, help="root seed")
   ap.add_argument("--dense", action="store_true",
                   help="denser, deeper plants whose berries hide each other (report.DENSE)")
   ap.add_argument("--benchmark", action="store_true", help="the physical harvest benchmark")
-  ap.add_argument("--plants", type=positive_int, default=None,
+  ap.add_argument("--plants", type=positive_int,
                   help="benchmark plants (seeds 0..N-1; default 100)")
-  ap.add_argument("--shard", type=nonnegative_int, nargs=2, default=[0, 1], metavar=("I", "N"),
+  ap.add_argument("--shard", type=nonnegative_int, nargs=2, metavar=("I", "N"),
                   help="benchmark: run plants I, I+N, ... (several processes at once)")
   ap.add_argument("--report-only", action="store_true",
                   help="benchmark: only summarise the plants already in --out")
-  ap.add_argument("--bruise-force", type=nonnegative_float, default=None,
+  ap.add_argument("--bruise-force", type=nonnegative_float,
                   help="benchmark: contact force (N) above which a berry is damaged "
                        "(default: jaxpick.sim.PickModel's)")
   ap.add_argument("--no-oracle", action="store_true", help="benchmark: leave the oracle out")
-  ap.add_argument("--plant-set", action="append", default=[], metavar="FIELD=VALUE",
+  ap.add_argument("--plant-set", action="append", metavar="FIELD=VALUE",
                   help="benchmark: override a jaxpick.sim.PlantConfig field (repeatable)")
   return ap
 
 
+def parser():
+  return config_parser(_parser, CONFIG)
+
+
 def run(argv=None) -> dict:
   from jaxpick.reports.harvest import DENSE, HEURISTICS, format_harvest_report, harvest_report
-  ap = parser()
-  a = ap.parse_args(argv)
+  a, ap, record = resolve(_parser, CONFIG, argv)
   if a.benchmark:
-    return _benchmark(a, ap)
+    return _benchmark(a, ap, record)
   from jaxpick.sim import N_CLUSTERS
   off = [c for c in a.clusters if not 0 <= c < N_CLUSTERS]
   if off:
@@ -80,6 +87,7 @@ def run(argv=None) -> dict:
     ap.error(f"--gat: {a.gat} is not a folder (a jaxpick-train work dir)")
   if a.demos is not None and not pathlib.Path(a.demos).is_file():
     ap.error(f"--demos: {a.demos} is not a file (a jaxpick-demos .npz)")
+  write_resolved(record, a.out)
   rep = harvest_report(a.out, demos=a.demos, clusters=a.clusters, schedulers=a.schedulers,
                        gat_checkpoint=a.gat, modes=a.modes, seed=a.seed, num_samples=a.samples,
                        pixel_noise=a.pixel_noise, depth_noise=a.depth_noise,
@@ -104,7 +112,7 @@ def _plant_config(a, ap, base):
   return dataclasses.replace(base, **over)
 
 
-def _benchmark(a, ap):
+def _benchmark(a, ap, record):
   import dataclasses
 
   from jaxpick import sim
@@ -129,6 +137,7 @@ def _benchmark(a, ap):
     cfg = dataclasses.replace(cfg, pick=dataclasses.replace(sim.PickModel(),
                                                             bruise_force=a.bruise_force))
   if not a.report_only:
+    write_resolved(record, out)
     run_benchmark(out, plants=range(a.plants or DEFAULT_PLANTS), shard=tuple(a.shard),
                   schedulers=schedulers, modes=a.modes, oracle=not a.no_oracle,
                   gat_checkpoint=gat, demos=a.demos, cfg=cfg, seed=a.seed,
@@ -140,8 +149,3 @@ def _benchmark(a, ap):
 
 
 main = command(run, "jaxpick-harvest")
-
-
-if __name__ == "__main__":
-  import sys
-  sys.exit(main())

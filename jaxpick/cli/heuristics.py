@@ -153,8 +153,3 @@ def variants_table(scenes=None, n_shuffles: int = 30) -> str:
 
 
 main = command(run, "jaxpick-heuristics")
-
-
-if __name__ == "__main__":
-  import sys
-  sys.exit(main())

@@ -156,8 +156,3 @@ def _sequential(config, args, ap) -> dict:
 
 
 main = command(run, "jaxpick-train")
-
-
-if __name__ == "__main__":
-  import sys
-  sys.exit(main())

@@ -26,15 +26,7 @@ import numpy as np
 from jaxpick import data_root, sim
 from jaxpick.cli._common import command, make_parser, nonnegative_float, positive_float
 
-N_BASIS, WIDTH, N_STEPS = 8, 0.07, 100
-
-
-def basis(n_steps: int = N_STEPS) -> np.ndarray:
-  """(n_steps, 8) normalised Gaussian basis of the data README, float64."""
-  z = np.linspace(0.0, 1.0, n_steps)[:, None]
-  c = np.arange(N_BASIS)[None] / (N_BASIS - 1)
-  b = np.exp(-(z - c) ** 2 / (2 * WIDTH))
-  return b / b.sum(1, keepdims=True)
+N_STEPS = 100   # the lab files' phase grid (docs/promp.md)
 
 
 def read_means(folder: pathlib.Path):
@@ -43,24 +35,26 @@ def read_means(folder: pathlib.Path):
   The files are read and checked by :func:`jaxpick.promp.load_lab_promps` (corrupt ones are
   skipped with one counted warning).
   """
-  from jaxpick.promp import load_lab_promps
+  from jaxpick.promp import basis_matrix_np, load_lab_promps
   s = load_lab_promps(folder, space="joint")
-  phi = basis()
+  phi = basis_matrix_np(N_STEPS)
   means = [phi @ p.mean.T for p in s.sound]
   return np.array(means), [p.name for p in s.sound], {k: "; ".join(v)
                                                        for k, v in s.corrupt.items()}
 
 
 def resample(q: np.ndarray, t: int) -> np.ndarray:
-  """(F, S, 7) -> (F, t, 7) by linear interpolation on the phase."""
-  src = np.linspace(0.0, 1.0, q.shape[1])
-  dst = np.linspace(0.0, 1.0, t)
-  return np.stack([np.stack([np.interp(dst, src, qi[:, j]) for j in range(7)], 1) for qi in q])
+  """(F, S, 7) -> (F, t, 7) by linear interpolation on the phase (float64)."""
+  from jaxpick.promp import resample_to_phase
+  with jax.enable_x64(True):
+    q64 = jnp.asarray(np.asarray(q, np.float64))
+    n = jnp.full(len(q64), q64.shape[1])
+    return np.asarray(jax.vmap(resample_to_phase, in_axes=(0, 0, None))(q64, n, t))
 
 
 def summarize(res: sim.ValidationResult, names, thr: sim.Thresholds) -> dict:
   r = res.as_numpy()
-  lim = sim._model
+  lim = sim
   reasons = {
       "reach": r["final_distance"] > thr.reach_tol,
       "collision": r["collision"],
@@ -101,7 +95,8 @@ def parser():
 def run(argv=None) -> dict:
   args = parser().parse_args(argv)
   thr = sim.Thresholds(joint_limit_tol=args.joint_limit_tol)
-  out = {"thresholds": dataclasses.asdict(thr),"backend": sim._validate.resolve_backend(args.backend), "device": str(jax.devices()[0])}
+  out = {"thresholds": dataclasses.asdict(thr),
+         "backend": sim.resolve_backend(args.backend), "device": str(jax.devices()[0])}
   t0 = time.perf_counter()
   if args.real:
     folder = data_root() / "franka_rtp_promp" / "joint_space"
@@ -141,8 +136,3 @@ def run(argv=None) -> dict:
 
 
 main = command(run, "jaxpick-validate")
-
-
-if __name__ == "__main__":
-  import sys
-  sys.exit(main())

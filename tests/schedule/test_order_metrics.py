@@ -50,7 +50,11 @@ def test_properties_against_scipy(pairs):
   perfect = order_metrics(human, human)
   assert perfect.diagonal_fraction == 1 and perfect.first_pick_accuracy == 1
   assert perfect.kendall_tau == pytest.approx(1)
-  assert 0 <= m.diagonal_fraction <= 1 and 0 <= m.first_pick_accuracy <= 1
+  # the diagonal and first-pick figures from their definitions, counted here
+  c = m.correspondence
+  assert m.diagonal_fraction == pytest.approx(np.trace(c) / c.sum())
+  firsts = [bool(h[p == 1][0] == 1) for p, h in pairs if (h > 0).any()]
+  assert m.first_pick_accuracy == pytest.approx(np.mean(firsts))
 
 
 def test_bad_input():

@@ -22,12 +22,13 @@ def test_report_writes_json_and_heatmaps(tmp_path):
     png = tmp_path / f"correspondence_{m}.png"
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     r = rep["methods"][m]
-    assert 0 <= r["first_pick_accuracy"] <= 1 and r["first_pick_accuracy_sd"] >= 0
+    assert r["first_pick_accuracy_sd"] >= 0 and r["n_shuffles"] == 4
     assert np.isclose(np.sum(r["correspondence_mean"]), rep["n_berries"])
   # The summary is the mean of per-shuffle metrics computed independently here.
   runs = heuristic_ranks(scenes, "easiness", n_shuffles=4, seed=1)
   fp = [order_metrics(r, [s.order for s in scenes]).first_pick_accuracy for r in runs]
   assert rep["methods"]["easiness"]["first_pick_accuracy"] == pytest.approx(np.mean(fp))
+  assert rep["methods"]["easiness"]["first_pick_accuracy_sd"] == pytest.approx(np.std(fp, ddof=1))
   table = format_report(rep)
   assert "min-max" in table and "random order" in table and "Kendall" in table
   with pytest.raises(ValueError, match="n_shuffles"):

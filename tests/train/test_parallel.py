@@ -28,4 +28,5 @@ def test_sharded_step_equals_unsharded_step():
   # train_and_evaluate(data_parallel=True) ran 2 epochs on 4 devices: 24 fit scenes in batches
   # of 8 -> 3 batches per epoch -> 1 stacked step of 4 shards per epoch
   assert out["loop"]["epochs_run"] == 2 and out["loop"]["steps"] == 2, out
-  assert 0 <= out["loop"]["acc"] <= 1
+  # the reported accuracy is that of the returned ranks, recomputed from the human orders
+  assert out["loop"]["acc"] == out["loop"]["acc_recomputed"], out

@@ -1,0 +1,163 @@
+"""Run configs for the commands that are not ``jaxpick-train``: a JSON file plus ``--set``.
+
+A command's configurable options are its argparse options (one list: the parser). Its shipped
+config (``configs/<name>.json``) holds a value for every one of them and is where the defaults
+live; :func:`config_parser` reads it into the parser's defaults, so ``--help`` shows them.
+``--config FILE`` replaces the shipped file, flags given on the command line come next, and
+``--set KEY=VALUE`` last. :func:`resolve` checks every value from a file or ``--set`` with the
+option's own argparse type and choices, and raises a one-line ``ConfigError`` naming the file
+(or ``--set``), the key and the value. :func:`write_resolved` writes what ran next to the
+outputs, as ``jaxpick-train`` writes its ``config.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import difflib
+import json
+import os
+import pathlib
+from collections.abc import Callable, Sequence
+from typing import Any
+
+from jaxpick.train import ConfigError, read_config_file
+
+_NOT_CONFIG = {"help", "debug", "config", "set"}
+
+
+def _options(ap: argparse.ArgumentParser) -> dict[str, argparse.Action]:
+  """The configurable options of a parser: every optional argument but help/debug/config/set."""
+  return {a.dest: a for a in ap._actions
+          if a.option_strings and a.dest not in _NOT_CONFIG}
+
+
+def _check(action: argparse.Action, key: str, value: Any, source: str) -> Any:
+  """``value`` (JSON) checked and converted by the option's own type and choices."""
+  shown = json.dumps(value)
+
+  def bad(why: str) -> ConfigError:
+    return ConfigError(f"{source}: {key}={shown}: {why}")
+  if action.nargs == 0:   # store_true / store_false
+    if not isinstance(value, bool):
+      raise bad("must be true or false")
+    return value
+  many = (action.nargs in ("+", "*") or isinstance(action.nargs, int)
+          or isinstance(action, argparse._AppendAction))
+  items = value if many else [value]
+  if many:
+    if not isinstance(value, list) or (action.nargs == "+" and not value):
+      raise bad("must be a non-empty list" if action.nargs == "+" else "must be a list")
+    if isinstance(action.nargs, int) and len(value) != action.nargs:
+      raise bad(f"must be a list of {action.nargs}")
+  if value is None and not many:
+    if action.default is None:
+      return None
+    raise bad("must not be null")
+  out = []
+  for v in items:
+    if isinstance(v, (dict, list)) or isinstance(v, bool):
+      raise bad("must be a single value" + ("s" if many else ""))
+    text = str(v)
+    try:
+      conv = action.type(text) if action.type is not None else text
+    except (argparse.ArgumentTypeError, TypeError, ValueError) as e:
+      raise bad(str(e) or "bad value") from None
+    if action.choices is not None and conv not in action.choices:
+      raise bad(f"must be one of {', '.join(map(str, action.choices))}")
+    out.append(conv)
+  return out if many else out[0]
+
+
+def _unknown(key: str, options: dict, source: str) -> ConfigError:
+  hint = difflib.get_close_matches(key, list(options), 1)
+  return ConfigError(f"{source}: unknown config key {key!r}"
+                     + (f" (did you mean {hint[0]!r}?)" if hint else ""))
+
+
+def _apply(options, values: dict, source: str, sources: dict | None = None) -> dict:
+  out = {}
+  for k, v in values.items():
+    where = (sources or {}).get(k, source)
+    if k not in options:
+      raise _unknown(k, options, where)
+    out[k] = _check(options[k], k, v, where)
+  return out
+
+
+def config_parser(make: Callable[[], argparse.ArgumentParser], shipped: str
+                  ) -> argparse.ArgumentParser:
+  """``make()``'s parser with ``--config`` / ``--set`` and its defaults from ``shipped``.
+
+  Raises:
+    ConfigError: the shipped config names an unknown option or a bad value.
+  """
+  ap = make()
+  ap.add_argument("--config", default=shipped,
+                  help="run config (JSON; the shipped ones are in configs/); flags given on "
+                       "the command line override it, --set overrides both")
+  ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                  help="override one config value (JSON value, e.g. samples=8, "
+                       "modes='[\"pick_one\"]'); repeatable")
+  d, src = read_config_file(shipped)
+  options = _options(ap)
+  for k, v in _apply(options, d, src).items():
+    options[k].default = v
+  return ap
+
+
+def resolve(make: Callable[[], argparse.ArgumentParser], shipped: str,
+            argv: Sequence[str] | None) -> tuple[argparse.Namespace, argparse.ArgumentParser,
+                                                 dict]:
+  """Parses ``argv`` against the run config.
+
+  Returns:
+    ``(namespace, parser, record)``: the resolved options, the parser (for ``ap.error``) and
+    ``{"config": file, "values": {key: value}, "from_command_line": [...], "set": [...]}``
+    for :func:`write_resolved`.
+  """
+  ap = config_parser(make, shipped)
+  args = ap.parse_args(argv)
+  options = _options(ap)
+  # which options were given on the command line: parse again with every default suppressed
+  probe = config_parser(make, shipped)
+  for a in probe._actions:
+    a.default = argparse.SUPPRESS
+  given = set(vars(probe.parse_args(argv))) - _NOT_CONFIG
+  if args.config != shipped:
+    d, src = read_config_file(args.config)
+    for k, v in _apply(options, d, src).items():
+      if k not in given:
+        setattr(args, k, v)
+  sets, sources = {}, {}
+  for o in args.set:
+    if "=" not in o:
+      raise ConfigError(f"--set {o}: expected KEY=VALUE")
+    k, v = (t.strip() for t in o.split("=", 1))
+    try:
+      sets[k] = json.loads(v)
+    except json.JSONDecodeError:
+      sets[k] = v
+    sources[k] = f"--set {o}"
+  for k, v in _apply(options, sets, "--set", sources).items():
+    setattr(args, k, v)
+  record = {"config": str(args.config), "from_command_line": sorted(given), "set": list(args.set),
+            "values": {k: _jsonable(getattr(args, k)) for k in sorted(options)}}
+  return args, ap, record
+
+
+def _jsonable(v):
+  if isinstance(v, tuple):
+    return list(v)
+  if isinstance(v, os.PathLike):
+    return os.fspath(v)
+  return v
+
+
+def write_resolved(record: dict, out_dir: str | os.PathLike, name: str = "config.json"
+                   ) -> pathlib.Path:
+  """Writes the resolved run config (:func:`resolve`'s record) into ``out_dir``."""
+  out = pathlib.Path(out_dir)
+  out.mkdir(parents=True, exist_ok=True)
+  path = out / name
+  path.write_text(json.dumps(record, indent=1))
+  return path
