@@ -23,6 +23,7 @@ from jaxpick.promp._distributions import (DEFAULT_JITTER, LowRankCovariance,
                                           sample_trajectories,
                                           sample_weights, trajectory_distribution,
                                           trajectory_mean, trajectory_step_cov)
+from jaxpick.promp._evaluate import demo_group_statistics, pseudo_demos, sample_realism
 from jaxpick.promp._io import (DEFAULT_LIMIT_MARGIN, PANDA_Q_MAX, PANDA_Q_MIN,
                                CorruptProMPError, LabProMP, LabProMPSet, check_entries,
                                lab_format_from_distribution, load_lab_promps, parse_entries,
@@ -45,4 +46,5 @@ __all__ = [
     "LabProMPSet", "check_entries", "parse_entries", "read_lab_promp", "load_lab_promps",
     "to_lab_entries", "lab_format_from_distribution", "write_lab_promp",
     "group_demos", "DEFAULT_COND_NOISE", "START_MARGIN",
+    "demo_group_statistics", "sample_realism", "pseudo_demos",
 ]
