@@ -46,3 +46,7 @@ def run(argv=None) -> dict:
 
 
 main = command(run, "jaxpick-dataset")
+
+
+if __name__ == "__main__":   # python -m jaxpick.cli.<command>
+  raise SystemExit(main())

@@ -208,3 +208,7 @@ def run(argv=None) -> dict:
 
 
 main = command(run, "jaxpick-demo")
+
+
+if __name__ == "__main__":   # python -m jaxpick.cli.<command>
+  raise SystemExit(main())

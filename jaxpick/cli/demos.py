@@ -58,3 +58,7 @@ def run(argv=None) -> dict:
 
 
 main = command(run, "jaxpick-demos")
+
+
+if __name__ == "__main__":   # python -m jaxpick.cli.<command>
+  raise SystemExit(main())

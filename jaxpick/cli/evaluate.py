@@ -69,3 +69,7 @@ def _sequential(args, scenes) -> dict:
 
 
 main = command(run, "jaxpick-eval")
+
+
+if __name__ == "__main__":   # python -m jaxpick.cli.<command>
+  raise SystemExit(main())

@@ -149,3 +149,7 @@ def _benchmark(a, ap, record):
 
 
 main = command(run, "jaxpick-harvest")
+
+
+if __name__ == "__main__":   # python -m jaxpick.cli.<command>
+  raise SystemExit(main())

@@ -153,3 +153,7 @@ def variants_table(scenes=None, n_shuffles: int = 30) -> str:
 
 
 main = command(run, "jaxpick-heuristics")
+
+
+if __name__ == "__main__":   # python -m jaxpick.cli.<command>
+  raise SystemExit(main())

@@ -201,3 +201,7 @@ def main(argv=None) -> int:
         f"trajectory_{{30hz,1khz}}.{{json,csv}}, schedule.json, rejected.json, plan.png "
         f"({summary['seconds']} s)")
   return 0
+
+
+if __name__ == "__main__":   # python -m jaxpick.cli.<command>
+  raise SystemExit(main())

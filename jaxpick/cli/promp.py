@@ -50,3 +50,7 @@ def run(argv=None) -> dict:
 
 
 main = command(run, "jaxpick-promp")
+
+
+if __name__ == "__main__":   # python -m jaxpick.cli.<command>
+  raise SystemExit(main())

@@ -156,3 +156,7 @@ def _sequential(config, args, ap) -> dict:
 
 
 main = command(run, "jaxpick-train")
+
+
+if __name__ == "__main__":   # python -m jaxpick.cli.<command>
+  raise SystemExit(main())

@@ -136,3 +136,7 @@ def run(argv=None) -> dict:
 
 
 main = command(run, "jaxpick-validate")
+
+
+if __name__ == "__main__":   # python -m jaxpick.cli.<command>
+  raise SystemExit(main())
