@@ -11,6 +11,12 @@ synthetic random scenes when the data is absent. K batches of exactly B graphs a
 jaxpick pads them to one static budget (the largest of the K, rounded up to 64), PyG gets the
 same graphs unpadded. Graphs per second = B * steps / wall time (after warm-up / compile).
 
+Two timings of each (issue 14): **queued** (steps dispatched back to back, one wait at the
+end: throughput) and **synchronised** (the loss read back after every step: latency). PyG's
+loss on ``out[mask]`` (boolean indexing) waits for the GPU every step whatever the loop does;
+its variants ``masked`` (the same BCE as a masked mean) and ``compiled`` (``masked`` with
+``torch.compile(dynamic=True)`` on the model) are timed too (``--pyg-variants``).
+
 Runs unchanged on CPU and GPU:
   python benchmarks/bench_gat.py --out runs/bench_gat.json [--quick]
 """
@@ -72,7 +78,14 @@ def bench_jax(batches_np, budget, steps, warmup):
   for i in range(steps):
     state, loss = train_step(state, dev[i % len(dev)], key, model=model, loss_config=lcfg, tx=tx)
   jax.block_until_ready(state.params)
-  return (time.perf_counter() - t0) / steps, compile_s
+  queued = (time.perf_counter() - t0) / steps
+  # Synchronised: wait for every step's loss before the next is dispatched (latency).
+  t0 = time.perf_counter()
+  for i in range(steps):
+    state, loss = train_step(state, dev[i % len(dev)], key, model=model, loss_config=lcfg, tx=tx)
+    float(loss)
+  sync = (time.perf_counter() - t0) / steps
+  return queued, compile_s, sync
 
 
 def bench_data_parallel(batches_np, steps, warmup):
@@ -149,7 +162,14 @@ def bench_dense(graph_lists, n_max, steps, warmup):
   return (time.perf_counter() - t0) / steps, compile_s
 
 
-def bench_pyg(graph_lists, steps, warmup, device):
+def bench_pyg(graph_lists, steps, warmup, device, variant="index"):
+  """PyG step times ``{"queued": s, "sync": s, "compile_s": s}``.
+
+  ``variant``: ``"index"`` (the loss on ``out[mask]``, boolean indexing, which makes the host
+  wait for the GPU every step), ``"masked"`` (the same BCE as a masked mean, no wait inside a
+  step) or ``"compiled"`` (``"masked"`` with the model's forward through ``torch.compile``,
+  ``dynamic=True``: node and edge counts vary between batches).
+  """
   import torch
   from torch_geometric.data import Batch, Data
   from torch_geometric.nn import GATConv
@@ -178,24 +198,38 @@ def bench_pyg(graph_lists, steps, warmup, device):
              m=torch.tensor(g.nodes["pickable"])) for g in gl]).to(device)
     data.append(b)
   net.train()
+  fwd = torch.compile(net, dynamic=True) if variant == "compiled" else net
 
   def step(b):
     opt.zero_grad(set_to_none=True)
-    out = net(b.x, b.edge_index, b.edge_attr)[:, 0]
-    loss = torch.nn.functional.binary_cross_entropy_with_logits(out[b.m], b.y[b.m])
+    out = fwd(b.x, b.edge_index, b.edge_attr)[:, 0]
+    if variant == "index":
+      loss = torch.nn.functional.binary_cross_entropy_with_logits(out[b.m], b.y[b.m])
+    else:
+      m = b.m.to(out.dtype)
+      ll = torch.nn.functional.binary_cross_entropy_with_logits(out, b.y, reduction="none")
+      loss = (ll * m).sum() / m.sum().clamp(min=1.0)
     loss.backward()
     opt.step()
     return loss
 
   sync = (lambda: torch.cuda.synchronize()) if device.type == "cuda" else (lambda: None)
-  for i in range(warmup):
+  t0 = time.perf_counter()
+  step(data[0])
+  sync()
+  compile_s = time.perf_counter() - t0
+  for i in range(warmup + (len(data) if variant == "compiled" else 0)):
     step(data[i % len(data)])
   sync()
   t0 = time.perf_counter()
   for i in range(steps):
     step(data[i % len(data)])
   sync()
-  return (time.perf_counter() - t0) / steps
+  queued = (time.perf_counter() - t0) / steps
+  t0 = time.perf_counter()
+  for i in range(steps):
+    float(step(data[i % len(data)]).detach())
+  return {"queued": queued, "sync": (time.perf_counter() - t0) / steps, "compile_s": compile_s}
 
 
 def main(argv=None):
@@ -207,6 +241,9 @@ def main(argv=None):
   ap.add_argument("--no-pyg", action="store_true")
   ap.add_argument("--data-parallel", action="store_true",
                   help="also time the data-parallel step over all devices (B graphs per device)")
+  ap.add_argument("--pyg-variants", nargs="*", default=["masked", "compiled"],
+                  help="extra PyG variants: masked (no boolean indexing), compiled "
+                       "(masked + torch.compile)")
   ap.add_argument("--torch-threads", type=int, default=None,
                   help="torch.set_num_threads for PyG (default: torch's own choice)")
   args = ap.parse_args(argv)
@@ -245,22 +282,43 @@ def main(argv=None):
     padded = [pad_batch(gl, budget) for gl in lists]
     steps = args.steps or ((5 if args.quick else 50) if bs <= 64 else (3 if args.quick else 20))
     warm = 2 if args.quick else 5
-    t_jax, compile_s = bench_jax(padded, budget, steps, warm)
+    t_jax, compile_s, t_jax_sync = bench_jax(padded, budget, steps, warm)
     n_max = -(-max(int(g.n_node[0]) for g in graphs) // 8) * 8
     t_dense, compile_dense = bench_dense(lists, n_max, steps, warm)
     row = {"batch": bs, "steps": steps, "budget_nodes": budget.n_node,
            "budget_edges": budget.n_edge, "jaxpick_step_ms": t_jax * 1e3,
            "jaxpick_graphs_per_s": bs / t_jax, "jaxpick_compile_s": compile_s,
+           "jaxpick_sync_step_ms": t_jax_sync * 1e3,
            "dense_n_max": n_max, "dense_step_ms": t_dense * 1e3,
            "dense_graphs_per_s": bs / t_dense, "dense_compile_s": compile_dense}
     if args.data_parallel:
       t_dp, c_dp, n_dev = bench_data_parallel(padded, steps, warm)
       row.update(dp_devices=n_dev, dp_step_ms=t_dp * 1e3, dp_graphs_per_s=n_dev * bs / t_dp,
                  dp_compile_s=c_dp, dp_scaling_vs_single=(n_dev * bs / t_dp) / (bs / t_jax))
+    print(f"jaxpick at B = {bs}: queued {t_jax * 1e3:.2f} ms, sync {t_jax_sync * 1e3:.2f} ms",
+          flush=True)
     if torch is not None:
-      t_pyg = bench_pyg(lists, steps, warm, tdev)
+      p = bench_pyg(lists, steps, warm, tdev)
+      print(f"PyG index at B = {bs}: queued {p['queued'] * 1e3:.2f} ms, sync "
+            f"{p['sync'] * 1e3:.2f} ms", flush=True)
+      t_pyg = p["queued"]
       row.update(pyg_step_ms=t_pyg * 1e3, pyg_graphs_per_s=bs / t_pyg,
-                 speedup_vs_pyg=t_pyg / t_jax, dense_speedup_vs_pyg=t_pyg / t_dense)
+                 speedup_vs_pyg=t_pyg / t_jax, dense_speedup_vs_pyg=t_pyg / t_dense,
+                 pyg_sync_step_ms=p["sync"] * 1e3, sync_speedup_vs_pyg=p["sync"] / t_jax_sync)
+      for variant in args.pyg_variants:
+        try:
+          p = bench_pyg(lists, steps, warm, tdev, variant)
+        except Exception as e:  # noqa: BLE001  (torch.compile may be unavailable: recorded)
+          row[f"pyg_{variant}_error"] = f"{type(e).__name__}: {str(e)[:300]}"
+          print(f"PyG {variant} failed: {row[f'pyg_{variant}_error']}", flush=True)
+          continue
+        print(f"PyG {variant} at B = {bs}: queued {p['queued'] * 1e3:.2f} ms, sync "
+              f"{p['sync'] * 1e3:.2f} ms, first step {p['compile_s']:.1f} s", flush=True)
+        row.update({f"pyg_{variant}_step_ms": p["queued"] * 1e3,
+                    f"pyg_{variant}_sync_step_ms": p["sync"] * 1e3,
+                    f"pyg_{variant}_first_step_s": p["compile_s"],
+                    f"speedup_vs_pyg_{variant}": p["queued"] / t_jax,
+                    f"sync_speedup_vs_pyg_{variant}": p["sync"] / t_jax_sync})
     results.append(row)
     print(json.dumps(row), flush=True)
   nan = float("nan")
@@ -272,6 +330,17 @@ def main(argv=None):
           f"{r['dense_step_ms']:.2f} ({r['dense_graphs_per_s']:.0f}) | "
           f"{r.get('pyg_step_ms', nan):.2f} ({r.get('pyg_graphs_per_s', nan):.0f}) | "
           f"{r.get('speedup_vs_pyg', nan):.2f}x | {r.get('dense_speedup_vs_pyg', nan):.2f}x |")
+  print("\n| batch | jaxpick queued / sync ms | PyG index queued / sync ms | PyG masked | "
+        "PyG compiled | sync ratio vs PyG index / masked / compiled |")
+  print("|---:|---:|---:|---:|---:|---:|")
+  for r in results:
+    f = lambda k: r.get(k, nan)  # noqa: E731
+    print(f"| {r['batch']} | {r['jaxpick_step_ms']:.2f} / {r['jaxpick_sync_step_ms']:.2f} | "
+          f"{f('pyg_step_ms'):.2f} / {f('pyg_sync_step_ms'):.2f} | "
+          f"{f('pyg_masked_step_ms'):.2f} / {f('pyg_masked_sync_step_ms'):.2f} | "
+          f"{f('pyg_compiled_step_ms'):.2f} / {f('pyg_compiled_sync_step_ms'):.2f} | "
+          f"{f('sync_speedup_vs_pyg'):.2f}x / {f('sync_speedup_vs_pyg_masked'):.2f}x / "
+          f"{f('sync_speedup_vs_pyg_compiled'):.2f}x |")
   if args.data_parallel:
     print("\n| batch per device | devices | data-parallel ms/step | graphs/s | vs one device |")
     print("|---:|---:|---:|---:|---:|")

@@ -49,6 +49,10 @@ def numpy_fit_loop(q, lengths, ridge=1e-12):
   return out
 
 
+MP_WIDTH = -1.0 / (8.0 * 8 ** 2 * np.log(0.7))
+"""movement-primitives' basis variance h for 8 weights per DoF and its default overlap 0.7."""
+
+
 def mp_fit_loop(q, lengths):
   """movement-primitives 0.9.1: ProMP(7, 8).weights(T, Y) per demo (its own basis width)."""
   from movement_primitives.promp import ProMP
@@ -59,6 +63,30 @@ def mp_fit_loop(q, lengths):
   return out
 
 
+def _finish(res, a):
+  """Ratios to the NumPy loop (and, for the fit, to movement-primitives), the table, the JSON."""
+  print("\n| task | implementation | time (ms) | numpy loop / this | movement-primitives / this |")
+  print("|---|---|---:|---:|---:|")
+  for task in ("fit", "dist", "kl"):
+    rows = [r for r in res["rows"] if r["task"] == task]
+    if not rows:
+      continue
+    base = [r["seconds"] for r in rows if r["impl"].startswith("numpy loop")][0]
+    mp = [r["seconds"] for r in rows if r["impl"].startswith("movement-primitives")]
+    for r in rows:
+      r["speedup_vs_numpy_loop"] = base / r["seconds"]
+      if mp:
+        r["speedup_vs_movement_primitives"] = mp[0] / r["seconds"]
+      ext = " (scaled)" if "extrapolated_from" in r else ""
+      print(f"| {task} | {r['impl']}{ext} | {r['seconds'] * 1e3:.2f} | "
+            f"{r['speedup_vs_numpy_loop']:.2f}x | "
+            f"{r.get('speedup_vs_movement_primitives', float('nan')):.1f}x |")
+  os.makedirs(os.path.dirname(os.path.abspath(a.out)), exist_ok=True)
+  with open(a.out, "w") as f:
+    json.dump(res, f, indent=1)
+  print(f"\nwrote {a.out}")
+
+
 def main(argv=None):
   ap = argparse.ArgumentParser()
   ap.add_argument("--quick", action="store_true", help="small sizes (smoke test)")
@@ -66,6 +94,8 @@ def main(argv=None):
   ap.add_argument("--repeat", type=int, default=5)
   ap.add_argument("--mp-imitate-targets", type=int, default=1,
                   help="targets timed with movement-primitives' EM imitate (slow)")
+  ap.add_argument("--tasks", nargs="*", default=["fit", "dist", "kl"],
+                  help="workloads to run (fit, dist, kl)")
   a = ap.parse_args(argv)
   m, n_targets, n_kl = (100, 10, 10_000) if a.quick else (1000, 100, 100_000)
   rng = np.random.default_rng(0)
@@ -100,10 +130,25 @@ def main(argv=None):
     row("fit", "movement-primitives ProMP.weights loop",
         best_of(lambda: mp_fit_loop(q, lengths), 2), m)
     have_mp = True
+    # Like for like (issue 14): jaxpick's exact masked fit with movement-primitives' basis
+    # (the same normalised RBFs, centres linspace(0, 1, 8), h from overlap 0.7), same ridge.
+    for method in ("masked", "resample"):
+      f = jax.jit(lambda q, n, method=method: promp.fit_weights(q, n, method=method,
+                                                                 width=MP_WIDTH))
+      t = time.perf_counter()
+      w_j = np.asarray(f(qj, lj).block_until_ready())
+      comp = time.perf_counter() - t
+      w_mp = mp_fit_loop(q[:50], lengths[:50]).reshape(50, 7, 8)
+      err = float(np.abs(w_j[:50] - w_mp).max() / (1.0 + np.abs(w_mp).max()))
+      row("fit", f"jaxpick fit_weights({method}), mp basis", best_of(
+          lambda: f(qj, lj).block_until_ready(), a.repeat), m, first_call_s=comp,
+          max_rel_weight_diff_vs_mp=err, like_for_like=True)
   except ImportError:
     print("  movement-primitives not installed: pip install --no-deps movement-primitives==0.9.1")
     have_mp = False
 
+  if "dist" not in a.tasks and "kl" not in a.tasks:
+    return _finish(res, a)
   # --- dist ------------------------------------------------------------------------------
   w = np.asarray(promp.fit_weights(qj[: n_targets * 10], lj[: n_targets * 10]))
   wg = jnp.asarray(w.reshape(n_targets, 10, 7, 8))
@@ -194,21 +239,7 @@ def main(argv=None):
   got = np.asarray(kl_all(means, covs, ip, iq))[:sub]
   res["kl_max_err_vs_numpy64_rel_1p"] = float(np.max(np.abs(got - ref) / (1 + np.abs(ref))))
 
-  # --- ratios ------------------------------------------------------------------------------
-  print("\n| task | implementation | time (ms) | numpy loop / this |")
-  print("|---|---|---:|---:|")
-  for task in ("fit", "dist", "kl"):
-    rows = [r for r in res["rows"] if r["task"] == task]
-    base = [r["seconds"] for r in rows if r["impl"].startswith("numpy loop")][0]
-    for r in rows:
-      r["speedup_vs_numpy_loop"] = base / r["seconds"]
-      ext = " (scaled)" if "extrapolated_from" in r else ""
-      print(f"| {task} | {r['impl']}{ext} | {r['seconds'] * 1e3:.2f} | "
-            f"{r['speedup_vs_numpy_loop']:.2f}x |")
-  os.makedirs(os.path.dirname(os.path.abspath(a.out)), exist_ok=True)
-  with open(a.out, "w") as f:
-    json.dump(res, f, indent=1)
-  print(f"\nwrote {a.out}")
+  _finish(res, a)
 
 
 if __name__ == "__main__":

@@ -5,7 +5,9 @@ postures around the reach posture, minimum-jerk timing) are rolled out by
 
 - MJX: ``jit(vmap(scan(scan(mjx.step))))`` (float32), the batch sharded over all visible
   devices (one device: plain), and
-- MuJoCo C: ``mujoco.rollout`` over all CPU threads of this process (float64),
+- MuJoCo C: ``mujoco.rollout`` over all CPU threads of this process (float64), timed as the
+  ``rollout`` calls alone (``c_steps_per_s``, the ratio's peer) and as the whole
+  ``jaxpick.sim.rollout_mujoco`` with its Python setup (``c_steps_per_s_with_setup``),
 
 with ``substeps`` physics steps per control step (default 8: timestep 1/240 s), so
 ``N * (T - 1) * substeps`` physics steps per rollout. Reported: physics steps per second, the
@@ -28,17 +30,16 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxpick import sim
 from jax.sharding import NamedSharding, PartitionSpec
 
-from jaxpick.sim import _demos, _kinematics, _model, _rollout, _validate
+from jaxpick import sim
 
 
 def make_trajectories(n: int, t: int, seed: int = 0) -> np.ndarray:
   """(n, t, 7) float32 minimum-jerk trajectories from home to random reach postures."""
   rng = np.random.default_rng(seed)
   lo, hi = sim.joint_limits()
-  goal = np.clip(_demos.REACH_POSTURE + rng.normal(0, 0.1, (n, 7)), lo + 0.02, hi - 0.02)
+  goal = np.clip(sim.REACH_POSTURE + rng.normal(0, 0.1, (n, 7)), lo + 0.02, hi - 0.02)
   s = np.asarray(sim.min_jerk(jnp.linspace(0.0, 1.0, t)))[None, :, None]
   home = sim.HOME_Q[None, None]
   return ((1 - s) * home + s * goal[:, None]).astype(np.float32)
@@ -58,7 +59,7 @@ def main():
   ap.add_argument("--quick", action="store_true", help="small N for a CPU run")
   ap.add_argument("--n", type=int, nargs="*", help="batch sizes (default 64 1024 8192)")
   ap.add_argument("--t", type=int, default=150, help="control steps per trajectory")
-  ap.add_argument("--substeps", type=int, default=_model.DEFAULT_SUBSTEPS)
+  ap.add_argument("--substeps", type=int, default=sim.DEFAULT_SUBSTEPS)
   ap.add_argument("--reps", type=int, default=3)
   ap.add_argument("--skip-c-above", type=int, default=1 << 30,
                   help="skip mujoco.rollout for N above this (it is linear in N)")
@@ -67,11 +68,11 @@ def main():
   ns = args.n or ([16, 64] if args.quick else [64, 1024, 8192])
   reps = 2 if args.quick else args.reps
   dev = jax.devices()[0]
-  nthread = _rollout._nthread()
+  nthread = sim.host_threads()
   info = {"backend": jax.default_backend(), "device": str(dev.device_kind),
           "n_devices": len(jax.devices()), "cpu_threads": nthread, "host": platform.node(),
           "T": args.t, "substeps": args.substeps,
-          "timestep_s": _model.CONTROL_DT / args.substeps, "control_dt_s": _model.CONTROL_DT,
+          "timestep_s": sim.CONTROL_DT / args.substeps, "control_dt_s": sim.CONTROL_DT,
           "jax": jax.__version__}
   import mujoco
   info["mujoco"] = mujoco.__version__
@@ -79,8 +80,8 @@ def main():
         f"{nthread} CPU threads for mujoco.rollout; T = {args.t}, substeps {args.substeps} "
         f"(timestep {info['timestep_s'] * 1e3:.3f} ms)")
   # The MJX rollout alone, batch sharded over all visible devices as in validate.
-  sh = NamedSharding(_validate.batch_mesh(), PartitionSpec("batch"))
-  roll = _kinematics.cpu_safe_jit(_rollout.make_mjx_rollout("", args.substeps),
+  sh = NamedSharding(sim.batch_mesh(), PartitionSpec("batch"))
+  roll = sim.cpu_safe_jit(sim.make_mjx_rollout("", args.substeps),
                                   in_shardings=sh, out_shardings=sh)
   rows = []
   for n in ns:
@@ -98,10 +99,20 @@ def main():
            "mjx_compile_s": max(first - mjx_s, 0.0), "mjx_s": mjx_s,
            "mjx_steps_per_s": steps / mjx_s}
     if n <= args.skip_c_above:
-      c_s, _ = _time(lambda: _rollout.rollout_mujoco(traj, "", args.substeps, nthread=nthread),
-                     reps)
-      q_c, _ = _rollout.rollout_mujoco(traj, "", args.substeps, nthread=nthread)
-      row.update(c_s=c_s, c_steps_per_s=steps / c_s, mjx_over_c=c_s / mjx_s,
+      calls = []
+
+      def c_roll():
+        tm = {}
+        out = sim.rollout_mujoco(traj, "", args.substeps, nthread=nthread, timing=tm)
+        calls.append(tm["sim_s"])
+        return out
+
+      c_s, _ = _time(c_roll, reps)
+      c_call_s = float(np.median(calls))   # the mujoco.rollout calls alone (issue 14)
+      q_c, _ = sim.rollout_mujoco(traj, "", args.substeps, nthread=nthread)
+      row.update(c_s=c_s, c_steps_per_s_with_setup=steps / c_s, c_rollout_call_s=c_call_s,
+                 c_steps_per_s=steps / c_call_s, mjx_over_c=c_call_s / mjx_s,
+                 mjx_over_c_with_setup=c_s / mjx_s,
                  max_abs_q_diff=float(np.abs(np.asarray(q_m) - q_c).max()))
     # Full validation (rollout + metrics) with the default backend and the MuJoCo C one.
     scene = sim.make_cluster(0)

@@ -51,7 +51,8 @@ class BenchmarkConfig:
     pixel_noise, depth_noise: detector noise (px, m) of the schedulers' observations.
     pick: thresholds of the pick model.
     oracle_samples: ProMP samples per candidate the oracle executes (best clearance first).
-    backend: ``"mujoco"`` or ``"mjx"`` for the executed reaches.
+    backend: ``"mujoco"``, ``"mjx"`` or ``"auto"`` (:func:`jaxpick.sim.choose_backend`: MJX
+      on an accelerator for batches of at least ``sim.MJX_MIN_BATCH``, else MuJoCo C).
     clearance_cap: m; clearances above it count as equal when choosing a sample (then the
       closest to the goal wins).
   """
@@ -63,7 +64,7 @@ class BenchmarkConfig:
   depth_noise: float = 0.005
   pick: sim.PickModel = sim.PickModel()
   oracle_samples: int = 1
-  backend: str = "mujoco"
+  backend: str = "auto"
   clearance_cap: float = 0.01
 
   @property

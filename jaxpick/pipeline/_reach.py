@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import time
 
 import jax
 import jax.numpy as jnp
@@ -20,8 +21,8 @@ import numpy as np
 
 from jaxpick import promp
 from jaxpick.promp.report import DEFAULT_COND_NOISE, START_MARGIN, group_demos
-from jaxpick.sim import (Thresholds, approach_direction, goal_configuration, min_jerk,
-                         validate)
+from jaxpick.sim import (Thresholds, approach_direction, goal_configuration, kinematic_check,
+                         min_jerk, validate)
 from jaxpick.sim import PlantScene
 
 DEFAULT_STANDOFF = 0.07  # m: pre-grasp distance in front of the berry (the demos use 6-8 cm)
@@ -185,7 +186,8 @@ def plan_reach(library: ProMPLibrary, berry, *, q_start, key: jax.Array,
                plant: PlantScene | None = None, removed=None, num_samples: int = 16,
                num_steps: int = DEFAULT_STEPS, standoff: float = DEFAULT_STANDOFF,
                thresholds: Thresholds = Thresholds(),
-               backend: str = "auto") -> ReachPlan:
+               backend: str = "auto", timing: dict | None = None,
+               validation: str = "physics") -> ReachPlan:
   """Plans a validated reach from ``q_start`` to the pre-grasp pose of ``berry``.
 
   Args:
@@ -200,10 +202,16 @@ def plan_reach(library: ProMPLibrary, berry, *, q_start, key: jax.Array,
     num_steps: control steps at 30 Hz.
     standoff: pre-grasp distance, m.
     thresholds, backend: as in :func:`jaxpick.sim.validate`.
+    validation: ``"physics"`` (:func:`jaxpick.sim.validate`: tracked in simulation) or
+      ``"kinematic"`` (:func:`jaxpick.sim.kinematic_check`: the same checks on the references
+      themselves, no dynamics, so torque and tracking are not checked).
+    timing: a dict that receives the wall time of ``condition_s`` (goal, IK, conditioning,
+      sampling) and ``validate_s`` (the validation, until its results are on the host).
 
   Returns:
     A :class:`ReachPlan`; the best valid sample has the smallest final distance.
   """
+  t0 = time.perf_counter()
   goal, a = pregrasp_goal(berry, standoff)
   g = library.nearest(goal)
   q_goal, resid = goal_configuration(goal[None], library.q_end[g][None], a[None])
@@ -227,8 +235,19 @@ def plan_reach(library: ProMPLibrary, berry, *, q_start, key: jax.Array,
   trajs = trajs.astype(np.float32)
   finite = np.isfinite(trajs).all(axis=(1, 2))
   trajs = np.where(finite[:, None, None], trajs, trajs[:1] if finite[0] else q_start[None, None])
-  res = validate(trajs, np.repeat(goal[None], len(trajs), 0), scene=plant,
-                           thresholds=thresholds, backend=backend, removed=removed).as_numpy()
+  t1 = time.perf_counter()
+  goals = np.repeat(goal[None], len(trajs), 0)
+  if validation == "physics":
+    res = validate(trajs, goals, scene=plant, thresholds=thresholds, backend=backend,
+                   removed=removed).as_numpy()
+  elif validation == "kinematic":
+    res = kinematic_check(trajs, goals, scene=plant, thresholds=thresholds,
+                          removed=removed).as_numpy()
+  else:
+    raise ValueError(f"plan_reach: validation must be 'physics' or 'kinematic', got "
+                     f"{validation!r}")
+  if timing is not None:
+    timing.update(condition_s=t1 - t0, validate_s=time.perf_counter() - t1)
   ok = res["success"] & finite
   valid = np.flatnonzero(ok[1:]) + 1
   if valid.size:

@@ -24,6 +24,12 @@ Public API (see ``docs/sim.md``):
   :class:`PlantState`, :func:`initial_state`, :func:`plant_scene`, :func:`rest_geometry`,
   :func:`execute` (MuJoCo C or MJX) / :class:`ExecTrace`, :func:`make_mjx_executor`,
   :func:`reach_outcome` / :class:`ReachOutcome`, :func:`plant_clearance`
+- MJX with contacts (issue 14): :class:`MjxOptions`, :data:`TUNED_MJX` (the executor's
+  default), :data:`REFERENCE_MJX` (the model's own solver settings), :func:`mjx_model_for`,
+  :func:`choose_backend` / :data:`MJX_MIN_BATCH` (``backend="auto"`` of :func:`execute`)
+- building blocks for benchmarks: :data:`REACH_POSTURE`, :func:`batch_mesh`,
+  :func:`make_mjx_rollout`, :func:`import_mjx`, :func:`cpu_safe_jit`, :func:`feedforward_gain`,
+  :func:`control_targets`, :func:`host_threads`, :data:`DEFAULT_SUBSTEPS`, :func:`mjx_numpy_config`
 """
 
 from jaxpick.sim._camera import CameraParams, box_to_target, camera_pose, project
@@ -31,16 +37,21 @@ from jaxpick.sim._demos import (approach_direction, check_demos, load_demos, mak
                                 save_demos)
 from jaxpick.sim._kinematics import (ee_pose, forward_kinematics, goal_configuration, ik_one,
                                      mat_to_quat, task_space)
-from jaxpick.sim._model import (ACCELERATION_LIMITS, CONTROL_DT, EE_NAME, HOME_Q, JOINT_NAMES,
+from jaxpick.sim._model import (ACCELERATION_LIMITS, CONTROL_DT, DEFAULT_SUBSTEPS, EE_NAME, HOME_Q, JOINT_NAMES,
                                 TORQUE_LIMITS, VELOCITY_LIMITS, ModelNotFoundError, arm_xml,
                                 joint_limits, load_model, menagerie_path, model_path)
-from jaxpick.sim._physics import (ExecTrace, PhysPlant, PickModel, PlantParams, PlantSim,
-                                  PlantState, ReachOutcome, execute, initial_state,
-                                  make_mjx_executor, make_plant_sim, plant_clearance, plant_scene,
-                                  reach_outcome, rest_geometry)
+from jaxpick.sim._physics import (MJX_MIN_BATCH, REFERENCE_MJX, TUNED_MJX, ExecTrace, MjxOptions,
+                                  PhysPlant, PickModel, PlantParams, PlantSim, PlantState,
+                                  ReachOutcome, choose_backend, execute, initial_state,
+                                  make_mjx_executor, make_plant_sim, mjx_model_for,
+                                  plant_clearance, plant_scene, reach_outcome, rest_geometry)
 from jaxpick.sim._plants import (REAL_OCCLUSION_COUNTS, REAL_RIPE_HIST, REAL_SPACING_QUARTILES,
                                  REAL_UNRIPE_HIST, PlantConfig, make_plant, scene_statistics)
-from jaxpick.sim._rollout import rollout_mujoco
+from jaxpick.sim._demos import REACH_POSTURE
+from jaxpick.sim._kinematics import cpu_safe_jit
+from jaxpick.sim._rollout import (control_targets, feedforward_gain, host_threads, import_mjx,
+                                  make_mjx_rollout, mjx_numpy_config, rollout_mujoco)
+from jaxpick.sim._validate import batch_mesh
 from jaxpick.sim._scene import N_CLUSTERS, PlantScene, make_cluster, scene_xml
 from jaxpick.sim._validate import (Thresholds, ValidationResult, group_success_rate,
                                    kinematic_check, select_best, validate)
@@ -60,4 +71,9 @@ __all__ = [
     "plant_clearance", "plant_scene", "reach_outcome", "rest_geometry", "REAL_OCCLUSION_COUNTS",
     "REAL_RIPE_HIST", "REAL_SPACING_QUARTILES", "REAL_UNRIPE_HIST", "PlantConfig", "make_plant",
     "scene_statistics", "N_CLUSTERS", "approach_direction",
+    # issue 14: contact-rich MJX settings and the backend choice; public names for benchmarks/
+    "MjxOptions", "REFERENCE_MJX", "TUNED_MJX", "MJX_MIN_BATCH", "choose_backend",
+    "mjx_model_for", "REACH_POSTURE", "batch_mesh", "make_mjx_rollout", "import_mjx",
+    "cpu_safe_jit", "feedforward_gain", "control_targets", "host_threads", "DEFAULT_SUBSTEPS",
+    "mjx_numpy_config",
 ]

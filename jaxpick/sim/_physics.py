@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import time
 
 import jax
 import jax.numpy as jnp
@@ -373,8 +374,47 @@ def _finish(sim: PlantSim, q_final: np.ndarray, **kw) -> ExecTrace:
                    centres_final=np.array(cen).reshape(n, sim.plant.n_berries, 3), **kw)
 
 
+MJX_MIN_BATCH = 4096
+"""Smallest batch for which ``backend="auto"`` runs contact-rich reaches in MJX on an
+accelerator. Measured on one H200 against ``mujoco.rollout`` on its 16 host cores
+(``docs/benchmarks.md``, "Contact-rich rollouts"): the tuned MJX is 1.08x C at N = 1,280 and
+about 1.3x at N = 8,192 per call, and each new batch shape compiles for 25-30 s, so below a few
+thousand trajectories MuJoCo C wins."""
+
+
+def choose_backend(backend: str, n_trajectories: int, platform: str | None = None) -> str:
+  """Resolves an execution backend: ``"mjx"`` and ``"mujoco"`` stay as they are; ``"auto"``
+  is ``"mjx"`` when ``platform`` (default: JAX's default backend) is an accelerator and the
+  batch holds at least :data:`MJX_MIN_BATCH` trajectories, else ``"mujoco"`` (MuJoCo C is
+  faster on CPU at every batch size, and on a GPU host for small batches).
+
+  Raises:
+    ValueError: an unknown backend, or a negative batch size.
+  """
+  if n_trajectories < 0:
+    raise ValueError(f"jaxpick.sim.choose_backend: n_trajectories must be >= 0, got "
+                     f"{n_trajectories}")
+  if backend in ("mjx", "mujoco"):
+    return backend
+  if backend != "auto":
+    raise ValueError(f"jaxpick.sim.execute: backend must be 'auto', 'mujoco' or 'mjx', got "
+                     f"{backend!r}")
+  platform = jax.default_backend() if platform is None else platform
+  return "mjx" if platform != "cpu" and n_trajectories >= MJX_MIN_BATCH else "mujoco"
+
+
+def _cached_executor(sim: PlantSim):
+  """One :func:`make_mjx_executor` per plant (kept on the ``PlantSim``), so repeated
+  ``execute`` calls compile once per batch shape."""
+  fn = getattr(sim, "_mjx_fn", None)
+  if fn is None:
+    fn = make_mjx_executor(sim)
+    object.__setattr__(sim, "_mjx_fn", fn)
+  return fn
+
+
 def execute(sim: PlantSim, state: PlantState, trajectories, *, backend: str = "mujoco",
-            nthread: int | None = None, mjx_fn=None) -> ExecTrace:
+            nthread: int | None = None, mjx_fn=None, timing: dict | None = None) -> ExecTrace:
   """Executes N joint trajectories against the plant in ``state`` (contacts on).
 
   Each starts at rest at ``trajectories[i, 0]`` with the plant at rest; the servo targets are
@@ -384,9 +424,14 @@ def execute(sim: PlantSim, state: PlantState, trajectories, *, backend: str = "m
     sim: the compiled plant (:func:`make_plant_sim`).
     state: the plant's state (rest angles, removed berries).
     trajectories: (N, T, 7) joint references at 30 Hz.
-    backend: ``"mujoco"`` (C ``mujoco.rollout``, float64, all threads) or ``"mjx"``.
+    backend: ``"mujoco"`` (C ``mujoco.rollout``, float64, all threads), ``"mjx"``, or
+      ``"auto"`` (:func:`choose_backend`: MJX on an accelerator for batches of at least
+      :data:`MJX_MIN_BATCH` trajectories, else MuJoCo C).
     nthread: threads of the C backend.
     mjx_fn: a compiled executor from :func:`make_mjx_executor` (built when None).
+    timing: a dict that receives ``"sim_s"``, the wall time of the simulator call alone
+      (``mujoco.rollout``'s ``rollout`` call, or the MJX executor until its results are
+      ready), without the Python setup around it.
 
   Returns:
     An :class:`ExecTrace`.
@@ -395,16 +440,21 @@ def execute(sim: PlantSim, state: PlantState, trajectories, *, backend: str = "m
   if traj.ndim != 3 or traj.shape[2] != 7 or traj.shape[1] < 2 or not np.isfinite(traj).all():
     raise ValueError(f"jaxpick.sim.execute: trajectories must be finite (N, T >= 2, 7), got "
                      f"{traj.shape}")
+  backend = choose_backend(backend, len(traj))
   if backend == "mjx":
-    fn = mjx_fn or make_mjx_executor(sim)
+    fn = mjx_fn or _cached_executor(sim)
     qs, gp, sp = _model_fields(sim, state)
-    q, f, qmax, qmin, qfin = (np.asarray(x, np.float64) for x in fn(
-        jnp.asarray(traj, jnp.float32), jnp.asarray(qs, jnp.float32),
-        jnp.asarray(gp, jnp.float32), jnp.asarray(sp, jnp.float32),
-        jnp.asarray(state.rest, jnp.float32)))
+    args = jax.block_until_ready(tuple(jnp.asarray(x, jnp.float32)
+                                       for x in (traj, qs, gp, sp, state.rest)))
+    t0 = time.perf_counter()
+    out = jax.block_until_ready(fn(*args))
+    if timing is not None:
+      timing["sim_s"] = time.perf_counter() - t0
+    q, f, qmax, qmin, qfin = (np.asarray(x, np.float64) for x in out)
     return _finish(sim, qfin, q_arm=q, force=f, plant_q_max=qmax, plant_q_min=qmin)
   if backend != "mujoco":
-    raise ValueError(f"jaxpick.sim.execute: backend must be 'mujoco' or 'mjx', got {backend!r}")
+    raise ValueError(f"jaxpick.sim.execute: backend must be 'auto', 'mujoco' or 'mjx', got "
+                     f"{backend!r}")
   import mujoco
   from mujoco import rollout as mj_rollout
   m = sim.model
@@ -425,7 +475,10 @@ def execute(sim: PlantSim, state: PlantState, trajectories, *, backend: str = "m
   ctrl = _rollout.control_targets(traj, s, _rollout.feedforward_gain(m))
   datas = [mujoco.MjData(m) for _ in range(min(nthread, n))]
   with mj_rollout.Rollout(nthread=len(datas)) as ro:
+    t0 = time.perf_counter()
     st, sd = ro.rollout(m, datas, state0, ctrl)
+    if timing is not None:
+      timing["sim_s"] = time.perf_counter() - t0
   qpos = st[..., 1:1 + m.nq]                                  # (N, (T-1) s, nq)
   pq = qpos[..., sim.plant_qadr]
   q_arm = np.concatenate([traj[:, :1], qpos[:, s - 1::s, :7]], 1)
@@ -436,15 +489,105 @@ def execute(sim: PlantSim, state: PlantState, trajectories, *, backend: str = "m
   return _finish(sim, qpos[:, -1], q_arm=q_arm, force=f, plant_q_max=qmax, plant_q_min=qmin)
 
 
-def make_mjx_executor(sim: PlantSim):
+@dataclasses.dataclass(frozen=True)
+class MjxOptions:
+  """MJX-only settings of the contact solver and collision (MuJoCo C keeps the model's own).
+
+  MJX-JAX has static shapes: it runs the narrow phase on every candidate geom pair and the
+  solver's ``while_loop`` on every constraint row at every step, and under ``vmap`` the loop
+  runs until the slowest trajectory of the batch has converged. These settings bound that
+  work. ``docs/benchmarks.md`` ("Contact-rich rollouts") measures each against MuJoCo C.
+
+  Attributes:
+    iterations: solver iterations (MuJoCo's ``opt.iterations``); None keeps the model's (100).
+    ls_iterations: line-search iterations (``opt.ls_iterations``); None keeps the model's (50).
+    solver: ``"newton"``, ``"cg"`` or None (the model's: Newton).
+    max_geom_pairs: MJX's ``max_geom_pairs`` numeric: per geom-type group, only the k pairs
+      with the smallest bounding-sphere gap go through the narrow phase (-1: all).
+    max_contact_points: MJX's ``max_contact_points``: only the k deepest contacts enter the
+      solver (-1: all).
+    hand_only: only the hand and finger capsules touch the plant (``link5``-``link7`` do not).
+    stems: the peduncle capsules take part in contacts.
+  """
+  iterations: int | None = None
+  ls_iterations: int | None = None
+  solver: str | None = None
+  max_geom_pairs: int = -1
+  max_contact_points: int = -1
+  hand_only: bool = False
+  stems: bool = True
+
+  def __post_init__(self):
+    if self.solver not in (None, "newton", "cg"):
+      raise ValueError(f"MjxOptions.solver must be 'newton', 'cg' or None, got {self.solver!r}")
+    for f in ("iterations", "ls_iterations"):
+      v = getattr(self, f)
+      if v is not None and v < 1:
+        raise ValueError(f"MjxOptions.{f} must be >= 1 or None, got {v}")
+    for f in ("max_geom_pairs", "max_contact_points"):
+      if getattr(self, f) == 0 or getattr(self, f) < -1:
+        raise ValueError(f"MjxOptions.{f} must be -1 (all) or >= 1, got {getattr(self, f)}")
+
+
+REFERENCE_MJX = MjxOptions()
+"""The model's own settings (Newton, 100 iterations, 50 line-search iterations, every pair)."""
+TUNED_MJX = MjxOptions(iterations=4, ls_iterations=8, max_contact_points=16)
+"""The default of :func:`make_mjx_executor`: the fastest setting of the issue-14 sweep that
+keeps the outcome agreement with MuJoCo C (``docs/benchmarks.md``, "Contact-rich rollouts"):
+4 Newton iterations, 8 line-search iterations, the 16 deepest of the 234 candidate contacts.
+On one H200, 20 candidates x 64 samples x 200 steps of plant 5: 4.43 s against 11.12 s with
+the model's own settings (2.5x), picked outcome agreement with C 0.988 (0.991 for the
+model's settings), target-damage and neighbour-damage agreement 1.000 for both."""
+
+
+def mjx_model_for(sim: PlantSim, options: MjxOptions = REFERENCE_MJX):
+  """The ``mujoco.MjModel`` that MJX runs for ``sim`` under ``options`` (a new model; the C
+  backend keeps ``sim.model``). Same bodies, geoms, sites and sensors, so every index of
+  ``sim`` holds."""
+  import mujoco
+  xml = sim.xml
+  numerics = [(k, getattr(options, k)) for k in ("max_geom_pairs", "max_contact_points")
+              if getattr(options, k) > 0]
+  if numerics:
+    custom = "<custom>" + "".join(f'<numeric name="{k}" data="{v}"/>' for k, v in numerics) + \
+        "</custom>"
+    xml = xml.replace("</mujoco>", custom + "\n</mujoco>", 1)
+  m = mujoco.MjModel.from_xml_string(xml)
+  if options.iterations is not None:
+    m.opt.iterations = options.iterations
+  if options.ls_iterations is not None:
+    m.opt.ls_iterations = options.ls_iterations
+  if options.solver is not None:
+    m.opt.solver = {"newton": mujoco.mjtSolver.mjSOL_NEWTON,
+                    "cg": mujoco.mjtSolver.mjSOL_CG}[options.solver]
+  off = []
+  if options.hand_only:
+    for g in range(m.ngeom):
+      body = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, m.geom_bodyid[g])
+      if m.geom_contype[g] and body in ("link5", "link6", "link7"):
+        off.append(g)
+    m.geom_contype[off] = 0
+  if not options.stems:
+    m.geom_conaffinity[sim.stem_geom] = 0
+  return m
+
+
+def make_mjx_executor(sim: PlantSim, options: MjxOptions | None = None):
   """The batched MJX executor of a plant: ``(traj (N, T, 7), qpos_spring (nq,), geom_pos
   (ngeom, 3), site_pos (nsite, 3), rest (npq,)) -> (q_arm, force, plant_q_max, plant_q_min,
   q_final)``, one jit
   (fusion pass off on CPU, ``NOTES.md``); the plant's state is a traced argument, so it
-  compiles once per plant and trajectory shape."""
+  compiles once per plant and trajectory shape.
+
+  Args:
+    sim: the compiled plant.
+    options: MJX solver / collision settings (:class:`MjxOptions`); None: :data:`TUNED_MJX`.
+      :data:`REFERENCE_MJX` runs the model's own settings.
+  """
   mjx = _rollout.import_mjx()
+  options = TUNED_MJX if options is None else options
   with _rollout.mjx_numpy_config():
-    mx0 = mjx.put_model(sim.model)
+    mx0 = mjx.put_model(mjx_model_for(sim, options))
   ff_np = _rollout.feedforward_gain(sim.model)
   s = sim.substeps
   qadr = jnp.asarray(sim.plant_qadr)

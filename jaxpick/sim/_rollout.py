@@ -25,6 +25,7 @@ import contextlib
 import functools
 import io
 import os
+import time
 
 import jax
 import jax.numpy as jnp
@@ -114,13 +115,18 @@ def make_mjx_rollout(scene_xml: str = "", substeps: int = _model.DEFAULT_SUBSTEP
   return jax.vmap(lambda tr: _mjx_one(mx, mjx, tr, substeps, ff))
 
 
+def host_threads() -> int:
+  """CPU threads this process may use (MuJoCo C's default thread count)."""
+  return _nthread()
+
+
 def _nthread() -> int:
   return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
              else (os.cpu_count() or 1))
 
 
 def rollout_mujoco(traj, scene_xml: str = "", substeps: int = _model.DEFAULT_SUBSTEPS, *,
-                   nthread: int | None = None, chunk: int = 256):
+                   nthread: int | None = None, chunk: int = 256, timing: dict | None = None):
   """Batched rollouts with MuJoCo C (``mujoco.rollout``, multithreaded, float64).
 
   Args:
@@ -129,6 +135,8 @@ def rollout_mujoco(traj, scene_xml: str = "", substeps: int = _model.DEFAULT_SUB
     substeps: physics steps per control step.
     nthread: threads (default: all CPUs this process may use).
     chunk: trajectories per ``rollout`` call (memory bound: chunk x T x substeps states).
+    timing: a dict that receives ``"sim_s"``, the summed wall time of the ``rollout`` calls
+      alone (without building initial states, controls and outputs around them).
 
   Returns:
     ``(q, qd)``: (N, T, 7) float64 each.
@@ -145,6 +153,7 @@ def rollout_mujoco(traj, scene_xml: str = "", substeps: int = _model.DEFAULT_SUB
   q_out = np.empty((n, t, nq))
   qd_out = np.empty((n, t, nq))
   d0 = mujoco.MjData(m)
+  sim_s = 0.0
   with mj_rollout.Rollout(nthread=nthread) as ro:
     for s in range(0, n, chunk):
       tr = traj[s:s + chunk]
@@ -155,10 +164,14 @@ def rollout_mujoco(traj, scene_xml: str = "", substeps: int = _model.DEFAULT_SUB
         d0.ctrl[:] = q0
         mujoco.mj_getState(m, d0, state0[i], spec)
       ctrl = control_targets(tr, substeps, feedforward_gain(m))
+      t0 = time.perf_counter()
       state, _ = ro.rollout(m, datas, state0, ctrl)
+      sim_s += time.perf_counter() - t0
       state = state[:, substeps - 1::substeps]
       q_out[s:s + chunk, 0] = tr[:, 0]
       qd_out[s:s + chunk, 0] = 0.0
       q_out[s:s + chunk, 1:] = state[..., 1:1 + nq]
       qd_out[s:s + chunk, 1:] = state[..., 1 + nq:1 + 2 * nq]
+  if timing is not None:
+    timing["sim_s"] = sim_s
   return q_out, qd_out

@@ -1,0 +1,88 @@
+"""Issue 14: the execution backend choice, the MJX-only solver / collision settings, and the
+simulator-call timers. All on CPU (MuJoCo C only; MJX models are built, not run)."""
+
+import numpy as np
+import pytest
+
+from jaxpick import sim
+
+
+def test_choose_backend_rule():
+  # Explicit names pass through whatever the platform and size.
+  for plat in ("cpu", "gpu", "tpu"):
+    for n in (0, 1, sim.MJX_MIN_BATCH, 10 * sim.MJX_MIN_BATCH):
+      assert sim.choose_backend("mjx", n, plat) == "mjx"
+      assert sim.choose_backend("mujoco", n, plat) == "mujoco"
+  # auto: MuJoCo C on CPU at every size; on an accelerator MJX from MJX_MIN_BATCH on.
+  for n in (1, sim.MJX_MIN_BATCH, 100_000):
+    assert sim.choose_backend("auto", n, "cpu") == "mujoco"
+  for plat in ("gpu", "tpu"):
+    assert sim.choose_backend("auto", sim.MJX_MIN_BATCH - 1, plat) == "mujoco"
+    assert sim.choose_backend("auto", sim.MJX_MIN_BATCH, plat) == "mjx"
+  # The default platform is JAX's (the test suite runs on CPU).
+  assert sim.choose_backend("auto", 10 * sim.MJX_MIN_BATCH) == "mujoco"
+  with pytest.raises(ValueError, match="backend must be"):
+    sim.choose_backend("warp", 10, "gpu")
+  with pytest.raises(ValueError, match="n_trajectories"):
+    sim.choose_backend("auto", -1, "gpu")
+
+
+def test_mjx_options_are_checked():
+  with pytest.raises(ValueError, match="solver"):
+    sim.MjxOptions(solver="pgs")
+  with pytest.raises(ValueError, match="iterations"):
+    sim.MjxOptions(iterations=0)
+  with pytest.raises(ValueError, match="max_contact_points"):
+    sim.MjxOptions(max_contact_points=0)
+  with pytest.raises(ValueError, match="max_geom_pairs"):
+    sim.MjxOptions(max_geom_pairs=-2)
+  hash(sim.TUNED_MJX)  # frozen: usable as a static argument / cache key
+
+
+@pytest.fixture(scope="module")
+def plant_sim(menagerie):
+  del menagerie
+  return sim.make_plant_sim(sim.make_plant(1))
+
+
+def test_mjx_model_for_applies_only_the_options(plant_sim):
+  import mujoco
+  m0 = plant_sim.model
+  ref = sim.mjx_model_for(plant_sim, sim.REFERENCE_MJX)
+  opt = sim.MjxOptions(iterations=3, ls_iterations=5, solver="cg", max_geom_pairs=12,
+                       max_contact_points=9, hand_only=True, stems=False)
+  m = sim.mjx_model_for(plant_sim, opt)
+  for mm in (ref, m):   # same structure: every index of the PlantSim holds
+    for f in ("nq", "nv", "nbody", "ngeom", "nsite", "nsensor", "nu"):
+      assert getattr(mm, f) == getattr(m0, f), f
+  assert ref.opt.iterations == m0.opt.iterations and ref.opt.solver == m0.opt.solver
+  np.testing.assert_array_equal(ref.geom_contype, m0.geom_contype)
+  assert (m.opt.iterations, m.opt.ls_iterations) == (3, 5)
+  assert m.opt.solver == mujoco.mjtSolver.mjSOL_CG
+  num = {mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_NUMERIC, i): m.numeric_data[m.numeric_adr[i]]
+         for i in range(m.nnumeric)}
+  assert num == {"max_geom_pairs": 12, "max_contact_points": 9}
+  body = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, b) for b in m.geom_bodyid]
+  touching = {body[g] for g in range(m.ngeom) if m.geom_contype[g]}
+  assert touching == {"hand"}                       # the two fingers are hand geoms
+  touching0 = {body[g] for g in range(m0.ngeom) if m0.geom_contype[g]}
+  assert touching0 == {"link5", "link6", "link7", "hand"}
+  assert not m.geom_conaffinity[plant_sim.stem_geom].any()
+  assert m0.geom_conaffinity[plant_sim.stem_geom].all()   # the C model is left alone
+  assert m.geom_conaffinity[plant_sim.berry_geom].all()
+
+
+def test_execute_auto_on_cpu_is_mujoco_c_and_times_the_call(plant_sim):
+  st = sim.initial_state(plant_sim)
+  q1 = sim.HOME_Q + np.array([0.1, 0.2, 0.0, 0.2, 0.0, -0.1, 0.0])
+  s = np.linspace(0.0, 1.0, 12)[:, None]
+  traj = (sim.HOME_Q[None] * (1 - s) + q1[None] * s)[None]
+  tm = {}
+  a = sim.execute(plant_sim, st, traj, backend="auto", timing=tm)
+  b = sim.execute(plant_sim, st, traj, backend="mujoco")
+  np.testing.assert_array_equal(a.q_arm, b.q_arm)
+  np.testing.assert_array_equal(a.force, b.force)
+  assert 0.0 < tm["sim_s"] < 60.0
+  tm2 = {}
+  q, _ = sim.rollout_mujoco(traj, nthread=1, chunk=1, timing=tm2)
+  assert q.shape == traj.shape and 0.0 < tm2["sim_s"] < 60.0
