@@ -15,8 +15,9 @@ approach + hold) x 8 physics substeps.
    touch force error (median, 95th percentile, max, N), arm angles and berry positions.
 3. **Profile.** One physics step of the batch, split into MJX's stages (``fwd_position``
    without collision, ``collision``, ``make_constraint``, the rest of ``forward`` to
-   ``fwd_acceleration``, ``solve``), each jitted and vmapped on its own, at states taken from
-   the contact phase of the C reference, for the reference and the chosen settings.
+   ``fwd_acceleration``, ``solve``; called through MuJoCo's own ``mujoco.mjx._src`` modules),
+   each jitted and vmapped on its own, at the C reference's final positions (at the grasp,
+   in contact; velocities zero), for the reference and the chosen settings.
 4. **Scaling.** The chosen settings (the fastest that keeps the agreement, ``--rule``) at
    N = 1,024 ... 32,768 (the batch tiled), against ``mujoco.rollout`` at ``--c-n``.
 
@@ -323,7 +324,8 @@ def main(argv=None):
     qfin = ref.q_final[k]
     qv = np.zeros((len(k), ps.model.nv))
     u = traj[k, -1]
-    rep["profile"] = {"N": int(a.profile_n), "states": "C final states (grasp, contact)"}
+    rep["profile"] = {"N": int(a.profile_n),
+                      "states": "C final positions (grasp, contact), velocities zero"}
     for name in dict.fromkeys(("reference", chosen)):
       if left() < 60:
         break

@@ -41,7 +41,9 @@ def main(argv=None):
   ap.add_argument("--config", default="pick.json",
                   help="single-pass GAT config for fresh parameters (configs/)")
   ap.add_argument("--scheduler-dir", help="also time jaxpick.pipeline.gat_scheduler of this "
-                                          "trained run (e.g. the default sequential GAT)")
+                                          "trained run (e.g. the default sequential GAT; "
+                                          "then also its first pick alone, "
+                                          "pipeline.make_sequential_ranker)")
   ap.add_argument("--plants", type=int, default=8, help="plant seeds 0..P-1")
   ap.add_argument("--calls", type=int, default=3, help="timed calls per plant")
   ap.add_argument("--samples", type=int, default=16)
@@ -97,6 +99,10 @@ def main(argv=None):
   rankers = [("gat", ranker)]
   if a.scheduler_dir:
     rankers.append(("scheduler_dir", pipeline.gat_scheduler(a.scheduler_dir, max_nodes=32)))
+    if train.read_config(a.scheduler_dir).get("sequential"):
+      sc, sp = train.restore_sequential(a.scheduler_dir)
+      rankers.append(("scheduler_dir_first_pick",
+                      pipeline.make_sequential_ranker(sp, sc, max_nodes=32)))
   rows = []
   for (rname, rk), steps, val in [(r, s_, v) for r in rankers for s_ in a.steps
                                   for v in a.validation]:

@@ -20,7 +20,8 @@ Public API (see ``docs/pipeline.md``):
   :mod:`jaxpick.pipeline.bench_report`
 - run-time latency of one pick (issue 14): :func:`plan_first_pick` (scene -> schedule ->
   condition -> validate, timed per stage) / :class:`PickPlan`, :func:`make_gat_ranker` (the
-  GAT compiled once for a fixed budget)
+  GAT compiled once for a fixed budget), :func:`make_sequential_ranker` (the sequential GAT's
+  first pick in one forward pass)
 """
 
 from jaxpick.pipeline._benchmark import METRICS as BENCHMARK_METRICS
@@ -30,7 +31,8 @@ from jaxpick.pipeline._benchmark import (BenchmarkConfig, PhysHarvest, PickAttem
 from jaxpick.pipeline._harvest import (MODES, HarvestResult, PickRecord, Scheduler,
                                        compare_modes, gat_scheduler, harvest,
                                        heuristic_scheduler)
-from jaxpick.pipeline._latency import PickPlan, make_gat_ranker, plan_first_pick
+from jaxpick.pipeline._latency import (PickPlan, make_gat_ranker, make_sequential_ranker,
+                                       plan_first_pick)
 from jaxpick.pipeline._observe import Observation, observe, view_configuration
 from jaxpick.pipeline._reach import (DEFAULT_STANDOFF, DEFAULT_STEPS, ProMPLibrary, ReachPlan,
                                      fit_library, library_from_distributions, plan_reach,
@@ -43,5 +45,5 @@ __all__ = [
     "plan_reach", "pregrasp_goal", "library_from_distributions",
     "BENCHMARK_METRICS", "BenchmarkConfig", "PhysHarvest", "PickAttempt", "harvest_physical",
     "mean_ci", "paired_difference", "plan_pick", "random_scheduler", "summarize",
-    "PickPlan", "make_gat_ranker", "plan_first_pick",
+    "PickPlan", "make_gat_ranker", "make_sequential_ranker", "plan_first_pick",
 ]

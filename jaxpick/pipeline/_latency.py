@@ -91,6 +91,51 @@ def make_gat_ranker(params, config, *, max_nodes: int = 32) -> Ranker:
   return rank
 
 
+def make_sequential_ranker(params, config, *, max_nodes: int = 32) -> Ranker:
+  """The sequential (next-pick) GAT's first pick in one forward pass.
+
+  Greedy decoding (:func:`jaxpick.train.decode`, ``width=1``) picks first the ripe berry with
+  the highest mean member score in the step-0 graph (nothing picked yet). This ranker scores
+  that one graph (:func:`jaxpick.train.static_ranks`) and orders the ripe detections by it:
+  ``order[0]`` is greedy decoding's first pick (tested), the rest is the step-0 order, not the
+  decoded one. That is all a Pick-One harvester needs, since it schedules again after every
+  pick; the full decode costs one forward pass per ripe berry.
+
+  Args:
+    params: the members' parameters stacked on a leading axis
+      (:func:`jaxpick.train.restore_sequential`).
+    config: the run's :class:`jaxpick.train.TrainConfig` (``sequential=True``).
+    max_nodes: scenes are padded to this many slots (one compilation).
+
+  Raises:
+    ValueError: a config that is not sequential (now), or a scene with more than
+      ``max_nodes`` detections (when called).
+  """
+  from jaxpick.graphs import step_scenes
+  from jaxpick.train import static_ranks
+  if not config.sequential:
+    raise ValueError("make_sequential_ranker: the config is not a sequential run's "
+                     "(sequential=false); use make_gat_ranker")
+  model, scfg = config.step_model(), config.step_config()
+
+  def rank(scene: Scene, timing: dict | None = None) -> np.ndarray:
+    if scene.n > max_nodes:
+      raise ValueError(f"make_sequential_ranker: {scene.n} detections in "
+                       f"{scene.file_name!r}, more than max_nodes={max_nodes}")
+    t0 = time.perf_counter()
+    arr = step_scenes([scene], max_nodes)
+    t1 = time.perf_counter()
+    r = np.asarray(static_ranks(params, arr, model=model, config=scfg)[0])
+    t2 = time.perf_counter()
+    if timing is not None:
+      timing.update(graph_s=t1 - t0, gat_s=t2 - t1)
+    ripe = np.flatnonzero(r > 0)
+    return ripe[np.argsort(r[ripe], kind="stable")]
+
+  rank.accepts_timing = True
+  return rank
+
+
 def plan_first_pick(scene: Scene, berries, library: ProMPLibrary, ranker: Ranker, *, q_start,
                     key: jax.Array, num_samples: int = 16, num_steps: int = DEFAULT_STEPS,
                     plant=None, backend: str = "auto", validation: str = "physics") -> PickPlan:

@@ -12,7 +12,7 @@ from jaxpick.train._pick_one import pick_one_ranks
 from jaxpick.train._report import (evaluate_checkpoint, format_report, restore_params,
                                    seed_sweep)
 from jaxpick.train._ranker import RankerConfig, fit_ranker, lightgbm_available, ranker_ranks
-from jaxpick.train._sequential import decode, train_members
+from jaxpick.train._sequential import decode, static_ranks, train_members
 from jaxpick.train._seqrun import (ABLATIONS, ablation_table, cross_validate, evaluate_sequential, format_cv, format_split,
                                    predict_sequential, restore_sequential, sequential_scheduler,
                                    train_sequential, training_scenes,
@@ -21,7 +21,7 @@ from jaxpick.train._steps import (TrainState, create_optimizer, eval_step, init_
                                   train_step)
 
 __all__ = [
-    "RankerConfig", "fit_ranker", "lightgbm_available", "ranker_ranks", "decode",
+    "RankerConfig", "fit_ranker", "lightgbm_available", "ranker_ranks", "decode", "static_ranks",
     "train_members", "ABLATIONS", "ablation_table", "cross_validate", "evaluate_sequential", "format_cv", "format_split", "predict_sequential",
     "restore_sequential", "sequential_scheduler", "train_sequential", "train_sequential_run", "training_scenes",
     "CheckpointError", "ConfigError", "CONFIG_DIR", "FIELDS", "FieldSpec", "RunCheckpoints",

@@ -76,3 +76,38 @@ def test_gat_ranker_matches_batched_prediction(observed):
   np.testing.assert_array_equal(order, ripe[np.argsort(-s[ripe], kind="stable")])
   with pytest.raises(ValueError, match="max_nodes"):
     pipeline.make_gat_ranker(params, config, max_nodes=1)(scene)
+
+
+def _random_scene(seed, n_ripe=5, n_unripe=3):
+  from jaxpick.data import Scene
+  rng = np.random.default_rng(seed)
+  m = n_ripe + n_unripe
+  ripe = np.r_[np.ones(n_ripe, bool), np.zeros(n_unripe, bool)]
+  order = np.zeros(m, int)
+  order[:n_ripe] = rng.permutation(n_ripe) + 1
+  return Scene(file_name=f"r{seed}.png", width=1280, height=720,
+               boxes=np.c_[rng.uniform(0, 1100, (m, 2)), rng.uniform(40, 120, (m, 2))],
+               ripe=ripe, occlusion=np.where(ripe, rng.integers(0, 4, m), -1), order=order)
+
+
+@pytest.mark.slow
+def test_sequential_first_pick_is_greedy_decodings_first_pick():
+  from jaxpick.graphs import teacher_forcing_graphs
+  c = train.load_config("tiny_sequential.json", ["epochs=1"])
+  scenes = [_random_scene(k) for k in range(6)]
+  graphs, _ = teacher_forcing_graphs(scenes, c.step_config())
+
+  def tx_fn(total_steps):
+    return train.create_optimizer(learning_rate=1e-2, total_steps=total_steps)
+
+  params, _ = train.train_members(c.step_model(), tx_fn, graphs, seeds=[0, 1], epochs=1,
+                                  batch_size=8)
+  rank = pipeline.make_sequential_ranker(params, c, max_nodes=16)
+  test = [_random_scene(100 + k, n_ripe=2 + k % 5) for k in range(8)]
+  decoded = train.decode(params, test, model=c.step_model(), config=c.step_config())
+  for s, r in zip(test, decoded):
+    order = rank(s)
+    assert sorted(order.tolist()) == np.flatnonzero(s.ripe).tolist()
+    assert r[order[0]] == 1, (s.file_name, order, r)
+  with pytest.raises(ValueError, match="not a sequential"):
+    pipeline.make_sequential_ranker(params, train.load_config("tiny.json"))
