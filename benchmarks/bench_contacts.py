@@ -33,7 +33,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import os
 import pathlib
 import platform
 import sys
@@ -307,8 +306,8 @@ def main(argv=None):
     print(f"{name:>18}: {best:.3f} s ({row['mjx_steps_per_s']:.3g} steps/s, "
           f"{row['mjx_over_c_rollout']:.2f}x C) first {first:.1f} s; picked agr "
           f"{agr['picked_agreement']:.3f}, dmg {agr['target_damaged_agreement']:.3f}, other "
-          f"{agr['other_damage_agreement']:.3f}, |dF| med {agr['peak_target_force_abs_err_median_N']:.2e}"
-          f" p95 {agr['peak_target_force_abs_err_p95_N']:.2e} N", flush=True)
+          f"{agr['other_damage_agreement']:.3f}, |dF| med "
+          f"{agr['peak_target_force_abs_err_median_N']:.2e} p95 {agr['peak_target_force_abs_err_p95_N']:.2e} N", flush=True)
     _write(a.out, rep)
   if "reference" in rep["sweep"]:
     chosen = a.use or choose(rep["sweep"], rep["sweep"]["reference"], a.rule)

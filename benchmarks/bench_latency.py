@@ -88,7 +88,8 @@ def main(argv=None):
                               key=jax.random.key(0)).params
   ranker = pipeline.make_gat_ranker(params, config, max_nodes=32)
   setup_s = time.perf_counter() - t0
-  info = {"backend": jax.default_backend(), "device": str(jax.devices()[0]), "host": platform.node(),
+  info = {"backend": jax.default_backend(), "device": str(jax.devices()[0]),
+          "host": platform.node(),
           "cpu_affinity": sorted(os.sched_getaffinity(0)), "jax": jax.__version__,
           "xla_flags": os.environ.get("XLA_FLAGS", ""), "samples": a.samples,
           "plants": len(obs), "calls": a.calls, "setup_s": setup_s,

@@ -37,9 +37,10 @@ from jaxpick.sim._demos import (approach_direction, check_demos, load_demos, mak
                                 save_demos)
 from jaxpick.sim._kinematics import (ee_pose, forward_kinematics, goal_configuration, ik_one,
                                      mat_to_quat, task_space)
-from jaxpick.sim._model import (ACCELERATION_LIMITS, CONTROL_DT, DEFAULT_SUBSTEPS, EE_NAME, HOME_Q, JOINT_NAMES,
-                                TORQUE_LIMITS, VELOCITY_LIMITS, ModelNotFoundError, arm_xml,
-                                joint_limits, load_model, menagerie_path, model_path)
+from jaxpick.sim._model import (ACCELERATION_LIMITS, CONTROL_DT, DEFAULT_SUBSTEPS, EE_NAME,
+                                HOME_Q, JOINT_NAMES, TORQUE_LIMITS, VELOCITY_LIMITS,
+                                ModelNotFoundError, arm_xml, joint_limits, load_model,
+                                menagerie_path, model_path)
 from jaxpick.sim._physics import (MJX_MIN_BATCH, REFERENCE_MJX, TUNED_MJX, ExecTrace, MjxOptions,
                                   PhysPlant, PickModel, PlantParams, PlantSim, PlantState,
                                   ReachOutcome, choose_backend, execute, initial_state,
