@@ -70,8 +70,12 @@ def _write(path, rep):
 def make_batch(n_cand, n_samp, reach_steps, plant_seed):
   import bench_oracle
   from jaxpick import pipeline
-  from jaxpick.pipeline.report import load_or_make_demos
-  demos, where = load_or_make_demos()
+  saved = pathlib.Path("runs/demos/demos.npz")  # the demos the harvest report uses, if made
+  if saved.is_file():
+    demos, where = sim.load_demos(saved), str(saved)
+  else:
+    demos = sim.make_demos(key=jax.random.key(0))
+    where = "generated (jaxpick.sim.make_demos, key 0)"
   library = pipeline.fit_library(demos)
   ps = sim.make_plant_sim(sim.make_plant(plant_seed))
   traj, owner, _ = bench_oracle.candidate_batch(ps, library, n_cand, n_samp, reach_steps, 0)
@@ -307,7 +311,8 @@ def main(argv=None):
           f"{row['mjx_over_c_rollout']:.2f}x C) first {first:.1f} s; picked agr "
           f"{agr['picked_agreement']:.3f}, dmg {agr['target_damaged_agreement']:.3f}, other "
           f"{agr['other_damage_agreement']:.3f}, |dF| med "
-          f"{agr['peak_target_force_abs_err_median_N']:.2e} p95 {agr['peak_target_force_abs_err_p95_N']:.2e} N", flush=True)
+          f"{agr['peak_target_force_abs_err_median_N']:.2e} p95 "
+          f"{agr['peak_target_force_abs_err_p95_N']:.2e} N", flush=True)
     _write(a.out, rep)
   if "reference" in rep["sweep"]:
     chosen = a.use or choose(rep["sweep"], rep["sweep"]["reference"], a.rule)
