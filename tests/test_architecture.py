@@ -31,8 +31,9 @@ def _package(f):
 
 def test_no_private_module_import_crosses_a_package_boundary():
   bad = []
-  for f in ROOT.rglob("*.py"):
-    own = _package(f)
+  files = [*ROOT.rglob("*.py"), *(REPO / "scripts").glob("*.py"), *(REPO / "benchmarks").glob("*.py")]
+  for f in files:
+    own = _package(f) if f.is_relative_to(ROOT) else None
     for line, module, names in _imports(f):
       parts = module.split(".")
       if parts[0] != "jaxpick" or len(parts) < 2 or parts[1] == own:
