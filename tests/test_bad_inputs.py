@@ -522,10 +522,19 @@ def test_config_table_covers_every_field_and_defaults_are_the_shipped_default():
 
   from jaxpick.train import TrainConfig, load_config
   from jaxpick.train._config import CONFIG_DIR, FIELDS
+  import importlib
+
+  from jaxpick.cli import COMMANDS
   assert set(FIELDS) == {f.name for f in dataclasses.fields(TrainConfig)}
   TrainConfig()   # the dataclass defaults pass their own checks
-  for p in CONFIG_DIR.glob("*.json"):
-    load_config(p)  # every shipped config is valid
+  # the other commands' run configs (jaxpick-promp's promp.json, ...) are checked by
+  # tests/test_run_configs.py; every other shipped config is a training config
+  others = {getattr(importlib.import_module(f"jaxpick.cli.{m}"), "CONFIG", None)
+            for m in COMMANDS.values()}
+  train_configs = [p for p in CONFIG_DIR.glob("*.json") if p.name not in others]
+  assert len(train_configs) >= 5 and "default.json" in {p.name for p in train_configs}
+  for p in train_configs:
+    load_config(p)  # every shipped training config is valid
   assert load_config() == load_config(CONFIG_DIR / "default.json")
 
 

@@ -327,9 +327,9 @@ def best_sample(cost, valid=None) -> np.ndarray:
     ``(...)`` int index into the last axis.
   """
   cost = np.asarray(cost, np.float64)
+  if valid is not None and np.shape(valid) != cost.shape:
+    raise ValueError(f"best_sample: valid {np.shape(valid)} must match cost {cost.shape}")
   ok = np.isfinite(cost) if valid is None else np.asarray(valid, bool) & ~np.isnan(cost)
-  if ok.shape != cost.shape:
-    raise ValueError(f"best_sample: valid {ok.shape} must match cost {cost.shape}")
   if cost.shape[-1] == 0:
     return np.full(cost.shape[:-1], -1)
   c = np.where(ok, cost, np.inf)
