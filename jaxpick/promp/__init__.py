@@ -26,8 +26,9 @@ from jaxpick.promp._io import (DEFAULT_LIMIT_MARGIN, PANDA_Q_MAX, PANDA_Q_MIN,
                                CorruptProMPError, LabProMP, LabProMPSet, check_entries,
                                lab_format_from_distribution, load_lab_promps, parse_entries,
                                read_lab_promp, to_lab_entries, write_lab_promp)
-from jaxpick.promp._kl import (default_jitter, gaussian_kl, gaussian_kl_cholesky,
-                               gaussian_kl_diag)
+from jaxpick.promp._kl import (DEFAULT_OBS_NOISE, StepMarginals, default_jitter, gaussian_kl,
+                               gaussian_kl_cholesky, gaussian_kl_diag, step_marginals,
+                               trajectory_kl)
 from jaxpick.promp._regression import (demo_phase, fit_weights, reconstruct,
                                        resample_to_phase, ridge_pseudo_inverse)
 
@@ -40,6 +41,7 @@ __all__ = [
     "trajectory_distribution", "psd_sqrt", "sample_weights", "sample_trajectories", "sample_between",
     "compress_covariance", "reconstruct_covariance", "condition",
     "gaussian_kl", "gaussian_kl_cholesky", "gaussian_kl_diag", "default_jitter",
+    "DEFAULT_OBS_NOISE", "StepMarginals", "step_marginals", "trajectory_kl",
     "PANDA_Q_MIN", "PANDA_Q_MAX", "DEFAULT_LIMIT_MARGIN", "CorruptProMPError", "LabProMP",
     "LabProMPSet", "check_entries", "parse_entries", "read_lab_promp", "load_lab_promps",
     "to_lab_entries", "lab_format_from_distribution", "write_lab_promp",

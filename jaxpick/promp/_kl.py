@@ -19,6 +19,8 @@ References:
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import jax
 import jax.numpy as jnp
 from jax.scipy.linalg import solve_triangular
@@ -158,3 +160,97 @@ def gaussian_kl_diag(mean_p: jax.Array, var_p: jax.Array, mean_q: jax.Array,
   _check_pair(mean_p, var_p, mean_q, var_q, "gaussian_kl_diag", square=False)
   return jnp.vectorize(_kl_diag_one, signature="(k),(k),(k),(k)->()")(mean_p, var_p, mean_q,
                                                                       var_q)
+
+
+# --------------------------------------------------------------------------------------------
+# The per-step trajectory KL (one function for the ProMP report and the deep ProMPs).
+
+DEFAULT_OBS_NOISE = 1e-4
+"""sigma_y^2 (rad^2) of the per-step trajectory marginals used by :func:`trajectory_kl`."""
+
+
+class StepMarginals(NamedTuple):
+  """Per-time-step joint marginals of a trajectory distribution.
+
+  Attributes:
+    mean: ``(..., T, D)`` ``Phi_t mu``.
+    cov: ``(..., T, D, D)`` ``Psi_t^T Sigma Psi_t + sigma_y^2 I``.
+  """
+  mean: jax.Array
+  cov: jax.Array
+
+
+def step_marginals(dist, phi: jax.Array, obs_noise: float = DEFAULT_OBS_NOISE) -> StepMarginals:
+  """The :class:`StepMarginals` of a weight distribution (or a batch of them).
+
+  Args:
+    dist: a ``WeightDistribution`` with mean ``(..., D*B)`` and cov ``(..., D*B, D*B)``
+      (DoF-major weights).
+    phi: ``(T, B)`` basis matrix.
+    obs_noise: sigma_y^2, added to every step's covariance.
+
+  Returns:
+    mean ``(..., T, D)`` and cov ``(..., T, D, D)`` in the dtype of ``dist``.
+  """
+  from jaxpick.promp._distributions import (WeightDistribution, trajectory_mean,
+                                            trajectory_step_cov)
+  mean = jnp.asarray(dist.mean)
+  cov = jnp.asarray(dist.cov)
+  k = mean.shape[-1]
+  if cov.shape[-2:] != (k, k) or cov.shape[:-2] != mean.shape[:-1]:
+    raise ValueError(f"step_marginals: mean {mean.shape} and cov {cov.shape} do not match")
+  phi = jnp.asarray(phi, mean.dtype)
+  if k % phi.shape[-1]:
+    raise ValueError(f"step_marginals: {k} weights are not a multiple of {phi.shape[-1]} basis "
+                     "functions")
+  batch = mean.shape[:-1]
+  m, c = mean.reshape((-1, k)), cov.reshape((-1, k, k))
+
+  def one(mi, ci):
+    d = WeightDistribution(mi, ci)
+    return trajectory_mean(d, phi), trajectory_step_cov(d, phi, obs_noise)
+
+  tm, tc = jax.vmap(one)(m, c)
+  return StepMarginals(tm.reshape(batch + tm.shape[1:]), tc.reshape(batch + tc.shape[1:]))
+
+
+def _marginals_of(x, phi, obs_noise):
+  from jaxpick.promp._distributions import WeightDistribution
+  if isinstance(x, StepMarginals):
+    return x
+  if isinstance(x, WeightDistribution):
+    return step_marginals(x, phi, obs_noise)
+  mean, cov = x  # any (mean (..., T, D), cov (..., T, D, D)) pair
+  return StepMarginals(jnp.asarray(mean), jnp.asarray(cov))
+
+
+def trajectory_kl(p, q, phi: jax.Array, obs_noise: float = DEFAULT_OBS_NOISE, *,
+                  jitter: float | None = None) -> jax.Array:
+  """``sum_t KL(p_t || q_t)`` over the per-step joint marginals on a phase grid.
+
+  ``p_t = N(Phi_t mu_p, Psi_t^T Sigma_p Psi_t + sigma_y^2 I)`` (D-dimensional, the joints
+  coupled), likewise ``q_t``; each term is :func:`gaussian_kl`. This is the trajectory-space
+  divergence jaxpick uses instead of the weight-space KL, whose fitted covariances have
+  eigenvalues up to ~1e5 along directions that cancel in trajectory space (``docs/promp.md``).
+
+  Args:
+    p, q: each a ``WeightDistribution`` (mean ``(..., D*B)``), a :class:`StepMarginals`, or a
+      ``(mean (..., T, D), cov (..., T, D, D))`` tuple of precomputed marginals (e.g. targets
+      computed once in float64 on the host). Batch axes broadcast.
+    phi: ``(T, B)`` basis matrix (used for the weight distributions).
+    obs_noise: sigma_y^2 added to the step covariances of weight distributions.
+    jitter: as in :func:`gaussian_kl`.
+
+  Returns:
+    ``(...)`` summed KLs in nats.
+
+  Example:
+    >>> d = WeightDistribution(jnp.zeros(56), jnp.eye(56))
+    >>> trajectory_kl(d, d, basis_matrix_np(25))   # 0.0
+
+  References:
+    Paraschos et al. (2013), eq. 2 (the step marginal); the KL as in :func:`gaussian_kl`.
+  """
+  mp, mq = _marginals_of(p, phi, obs_noise), _marginals_of(q, phi, obs_noise)
+  a, b, c, d = _promote(mp.mean, mp.cov, mq.mean, mq.cov)
+  return jnp.sum(gaussian_kl(a, b, c, d, jitter=jitter), axis=-1)

@@ -26,11 +26,13 @@ import numpy as np
 import optax
 
 from jaxpick.promp._basis import DEFAULT_NUM_BASIS, basis_matrix_np
-from jaxpick.promp._distributions import (WeightDistribution, trajectory_mean,
-                                          trajectory_step_cov)
-from jaxpick.promp._kl import gaussian_kl
+from jaxpick.promp._distributions import WeightDistribution
+from jaxpick.promp._kl import DEFAULT_OBS_NOISE, StepMarginals, trajectory_kl
+from jaxpick.promp._kl import step_marginals as _step_marginals
 
-DEFAULT_OBS_NOISE = 1e-4  # rad^2
+__all__ = ["DEFAULT_OBS_NOISE", "DEFAULT_PHASES", "DeepProMP", "DeepProMPFit", "Marginals",
+           "StepMarginals", "fit_deep_promp", "step_marginals", "to_distribution",
+           "trajectory_kl"]
 DEFAULT_PHASES = 25
 
 
@@ -73,36 +75,19 @@ def to_distribution(outputs) -> WeightDistribution:
   return WeightDistribution(mean, cov)
 
 
-@dataclasses.dataclass(frozen=True, eq=False)
-class Marginals:
-  """Per-step trajectory marginals of a batch of distributions: mean (N, T, D), cov (N, T, D, D)."""
-  mean: np.ndarray
-  cov: np.ndarray
+Marginals = StepMarginals  # the name this module used before the KL moved to promp._kl
 
 
 def step_marginals(dists: WeightDistribution, phi, obs_noise: float = DEFAULT_OBS_NOISE
-                   ) -> Marginals:
-  """Per-step marginals of a batch of weight distributions (computed in float64 on the host,
-  where the ill-conditioned fitted covariances lose nothing to round-off)."""
+                   ) -> StepMarginals:
+  """Per-step marginals of a batch of weight distributions as NumPy arrays, computed in
+  float64 on the host (where the ill-conditioned fitted covariances lose nothing to
+  round-off): :func:`jaxpick.promp.step_marginals` under ``jax.enable_x64``."""
   with jax.enable_x64(True):
-    m = jnp.asarray(np.asarray(dists.mean), jnp.float64)
-    c = jnp.asarray(np.asarray(dists.cov), jnp.float64)
-    p = jnp.asarray(np.asarray(phi), jnp.float64)
-    out = [(np.asarray(trajectory_mean(WeightDistribution(m[i], c[i]), p)),
-            np.asarray(trajectory_step_cov(WeightDistribution(m[i], c[i]), p, obs_noise)))
-           for i in range(m.shape[0])]  # one at a time: batched linalg hung XLA:CPU
-  return Marginals(np.stack([o[0] for o in out]), np.stack([o[1] for o in out]))
-
-
-def trajectory_kl(target: Marginals | tuple, predicted: WeightDistribution, phi,
-                  obs_noise: float = DEFAULT_OBS_NOISE) -> jax.Array:
-  """``sum_t KL(target_t || predicted_t)`` per distribution, ``(N,)``, over the phase grid."""
-  mt, ct = (target.mean, target.cov) if isinstance(target, Marginals) else target
-  dt = predicted.mean.dtype
-  phi = jnp.asarray(phi, dt)
-  pm = jax.vmap(trajectory_mean, in_axes=(0, None))(predicted, phi)
-  pc = jax.vmap(trajectory_step_cov, in_axes=(0, None, None))(predicted, phi, obs_noise)
-  return jnp.sum(gaussian_kl(jnp.asarray(mt, dt), jnp.asarray(ct, dt), pm, pc), axis=-1)
+    m = _step_marginals(WeightDistribution(jnp.asarray(np.asarray(dists.mean), jnp.float64),
+                                           jnp.asarray(np.asarray(dists.cov), jnp.float64)),
+                        jnp.asarray(np.asarray(phi), jnp.float64), obs_noise)
+    return StepMarginals(np.asarray(m.mean), np.asarray(m.cov))
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
