@@ -12,6 +12,9 @@ Public API (see ``docs/sim.md``):
   :func:`goal_configuration`
 - scene: :class:`PlantScene`, :func:`make_cluster`, :func:`scene_xml`
 - camera: :class:`CameraParams`, :func:`camera_pose`, :func:`box_to_target`, :func:`project`
+- renders (offscreen MuJoCo, ``MUJOCO_GL=egl``): :func:`render_views` (RGB + depth of the
+  eye-in-hand camera), :data:`RENDER_CAMERA` (256 x 144), :func:`scaled_camera`,
+  :data:`MAX_DEPTH`, :class:`RenderError`
 - demonstrations: :func:`make_demos`, :func:`save_demos`, :func:`load_demos`,
   :func:`check_demos`, :func:`min_jerk`
 - validation: :func:`validate` (``backend="auto" | "mjx" | "mujoco"``, sharded over all
@@ -40,6 +43,8 @@ from jaxpick.sim._physics import (ExecTrace, PhysPlant, PickModel, PlantParams, 
                                   reach_outcome, rest_geometry)
 from jaxpick.sim._plants import (REAL_OCCLUSION_COUNTS, REAL_RIPE_HIST, REAL_SPACING_QUARTILES,
                                  REAL_UNRIPE_HIST, PlantConfig, make_plant, scene_statistics)
+from jaxpick.sim._render import (MAX_DEPTH, RENDER_CAMERA, RenderError, render_views,
+                                 scaled_camera)
 from jaxpick.sim._rollout import rollout_mujoco
 from jaxpick.sim._scene import N_CLUSTERS, PlantScene, make_cluster, scene_xml
 from jaxpick.sim._validate import (Thresholds, ValidationResult, group_success_rate,
@@ -60,4 +65,5 @@ __all__ = [
     "plant_clearance", "plant_scene", "reach_outcome", "rest_geometry", "REAL_OCCLUSION_COUNTS",
     "REAL_RIPE_HIST", "REAL_SPACING_QUARTILES", "REAL_UNRIPE_HIST", "PlantConfig", "make_plant",
     "scene_statistics", "N_CLUSTERS", "approach_direction",
+    "MAX_DEPTH", "RENDER_CAMERA", "RenderError", "render_views", "scaled_camera",
 ]
