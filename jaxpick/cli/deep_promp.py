@@ -35,7 +35,35 @@ def parser():
   ap.add_argument("--mlp-steps", type=nonnegative_int, default=1500,
                   help="Adam steps of the 3-D-goal MLP")
   ap.add_argument("--seed", type=nonnegative_int, default=0, help="seed of samples and MLP")
+  ap.add_argument("--figures-only", action="store_true",
+                  help="redraw the figures of a finished run in --out (its report.json and "
+                  "fold checkpoints; nothing is trained)")
+  ap.add_argument("--fan-cluster", type=nonnegative_int, default=None,
+                  help="held-out cluster of the fan picture (default: the first evaluated)")
   return ap
+
+
+def _figures_only(a, cfg, data, out):
+  import json
+
+  from jaxpick.promp import image_eval, image_train
+  from jaxpick.reports import deep_promp as rep_mod
+  path = out / "report.json"
+  if not path.is_file():
+    raise FileNotFoundError(f"--figures-only: {path}: no report of a finished run")
+  rep = json.loads(path.read_text())
+  rep_mod.plot_loco({"rows": rep["rows"], "folds": rep["folds"]}, rep["summary"],
+                    out / "loco.png")
+  c = rep["rows"][0]["cluster"] if a.fan_cluster is None else a.fan_cluster
+  prep = image_train.prepare(data, geometry=cfg.geometry, num_phases=cfg.num_phases,
+                             obs_noise=cfg.obs_noise)
+  fit = image_train.train(cfg.replace(held_out_cluster=int(c)), data,
+                          out / "folds" / f"fold_{c}" / "image", prep=prep)
+  _, _, test = image_train.split_samples(prep, int(c), cfg.val_fraction, cfg.seed)
+  fig = image_eval.fan_figure(data, prep, fit, int(test[0]), seed=a.seed)
+  rep_mod.plot_fan(fig, out / "fan.png")
+  print(f"wrote {out / 'loco.png'} and {out / 'fan.png'}")
+  return rep
 
 
 def run(argv=None) -> dict:
@@ -47,6 +75,8 @@ def run(argv=None) -> dict:
   cfg = image_train.load_config(a.config, a.overrides)
   data = image_dataset.load_dataset(a.data)
   out = pathlib.Path(a.out)
+  if a.figures_only:
+    return _figures_only(a, cfg, data, out)
   t0 = time.perf_counter()
   res = image_eval.evaluate_loco(data, cfg, clusters=a.clusters, num_samples=a.samples,
                                  seed=a.seed,

@@ -250,8 +250,7 @@ def evaluate_loco(data: dict, cfg: DeepProMPConfig, *, clusters=None,
           f"{np.mean([r[f'{n}_rmse'] for r in f_rows]):.4f}" for n in METHODS)
           + f" ({folds[-1]['seconds']} s)")
     if figure is None:
-      figure = _figure_data(data, prep, fits["image"], first_view["image"][0], dists,
-                            targets, seed)
+      figure = fan_figure(data, prep, fits["image"], int(first_view["image"][0]), seed=seed)
   return {"rows": rows, "folds": folds, "figure": figure,
           "seconds": round(time.perf_counter() - t0, 1)}
 
@@ -261,13 +260,22 @@ def _starts(data, targets):
   return _mean_traj(np.asarray(data["promp_mean"])[targets], phi0)[:, 0]
 
 
-def _figure_data(data, prep: PreparedData, fit: ImageFit, sample: int, dists, targets, seed,
-                 num_samples: int = 16) -> dict:
-  """Image, box and tcp fans (projected into the view) of one held-out sample."""
+def fan_figure(data, prep: PreparedData, fit: ImageFit, sample: int, *, seed: int = 0,
+               num_samples: int = 16) -> dict:
+  """Data of the fan picture of one sample: its render and box, the tcp paths (projected into
+  the view) of ``num_samples`` trajectories sampled from the d-PMP's prediction and from the
+  nearest training target's ProMP (training: the clusters other than the sample's), and of the
+  target's demonstrations."""
   from jaxpick import pipeline, sim
   v = int(prep.sample_view[sample])
   g = int(prep.sample_target[sample])
-  i = int(np.flatnonzero(targets == g)[0])
+  tc = np.asarray(data["target_cluster"])
+  goals = np.asarray(data["target_goal"], np.float64)
+  tr_t = np.flatnonzero(tc != tc[g])
+  near = int(tr_t[np.argmin(np.linalg.norm(goals[tr_t] - goals[g], axis=1))])
+  pred = predict(fit, prep, np.array([sample]))
+  dists = {"image": (np.asarray(pred.mean[0]), np.asarray(pred.cov[0])),
+           "nearest": (np.asarray(data["promp_mean"][near]), np.asarray(data["promp_cov"][near]))}
   phi = basis_matrix_np(pipeline.DEFAULT_STEPS)
   cam = np.asarray(data["cam_pose"][v], np.float64)
   k = np.asarray(data["intrinsics"], np.float64)
@@ -276,21 +284,23 @@ def _figure_data(data, prep: PreparedData, fit: ImageFit, sample: int, dists, ta
 
   def uv(q):
     p = _tcp(q)
-    u, _ = sim.project(jnp.asarray(p, jnp.float32), jnp.asarray(cam, jnp.float32), params)
-    return np.asarray(u, np.float64)
+    u, z = sim.project(jnp.asarray(p, jnp.float32), jnp.asarray(cam, jnp.float32), params)
+    u = np.asarray(u, np.float64)
+    # points within 20 cm of the camera (the start: the hand holds the camera) project far
+    # outside the image; leave them out of the drawing
+    return np.where((np.asarray(z) > 0.2)[..., None], u, np.nan)
 
   fans = {}
   with jax.enable_x64(True):
-    for name in ("image", "nearest"):
-      d = WeightDistribution(jnp.asarray(dists[name].mean[i], jnp.float64),
-                             jnp.asarray(dists[name].cov[i], jnp.float64))
+    for name, (m, c) in dists.items():
+      d = WeightDistribution(jnp.asarray(m, jnp.float64), jnp.asarray(c, jnp.float64))
       s = np.asarray(sample_trajectories(d, jnp.asarray(phi), num_samples,
                                          key=jax.random.key(seed)))
       fans[name] = uv(s)
   demo = np.asarray(data["demo_q"])[np.asarray(data["demo_target"]) == g]
   return {"image": np.asarray(data["image"][v]), "box": np.asarray(data["box"][sample]),
-          "cluster": int(data["target_cluster"][g]), "target": int(data["target_id"][g]),
-          "view": v, "fans": fans, "demos": uv(demo[:, ::3])}
+          "cluster": int(tc[g]), "target": int(data["target_id"][g]), "view": v, "fans": fans,
+          "demos": uv(demo[:, ::3])}
 
 
 def summarize(rows: list[dict]) -> dict:

@@ -437,18 +437,17 @@ def train(cfg: DeepProMPConfig, data: dict, workdir: str | os.PathLike | None = 
                   best_step=best_step, seconds=time.perf_counter() - t0)
 
 
+@functools.partial(jax.jit, static_argnums=(0, 1, 2))
+def _predict_chunk(model, per_dof, num_basis, params, inputs, sv, box, i):
+  x = inputs[sv[i]]
+  mask = box_masks(box[i], inputs.shape[1], inputs.shape[2])
+  d = to_distribution(model.apply({"params": params}, x, mask), per_dof=per_dof,
+                      num_basis=num_basis)
+  return d.mean, d.cov
+
+
 def predict(fit: ImageFit, prep: PreparedData, idx) -> WeightDistribution:
   """The predicted weight distributions (float32) of samples ``idx`` (N,) of ``prep``."""
-  model, per_dof = fit.model, fit.config.per_dof
-
-  @jax.jit
-  def one(params, inputs, sv, box, i):
-    x = inputs[sv[i]]
-    mask = box_masks(box[i], inputs.shape[1], inputs.shape[2])
-    d = to_distribution(model.apply({"params": params}, x, mask), per_dof=per_dof,
-                        num_basis=prep.phi.shape[-1])
-    return d.mean, d.cov
-
   idx = np.asarray(idx)
   args = (fit.params, jnp.asarray(prep.inputs), jnp.asarray(prep.sample_view),
           jnp.asarray(prep.box))
@@ -456,7 +455,8 @@ def predict(fit: ImageFit, prep: PreparedData, idx) -> WeightDistribution:
   for s in range(0, len(idx), EVAL_CHUNK):
     part = idx[s:s + EVAL_CHUNK]
     pad = np.concatenate([part, np.repeat(part[-1:], EVAL_CHUNK - len(part))])
-    m, c = one(*args, jnp.asarray(pad, jnp.int32))
+    m, c = _predict_chunk(fit.model, fit.config.per_dof, fit.model.num_basis, *args,
+                          jnp.asarray(pad, jnp.int32))
     means.append(np.asarray(m)[:len(part)])
     covs.append(np.asarray(c)[:len(part)])
   k = fit.model.num_dofs * fit.model.num_basis
@@ -490,3 +490,21 @@ def patch_embeddings(fit: ImageFit, inputs: np.ndarray, boxes: np.ndarray) -> np
 @functools.partial(jax.jit, static_argnums=0)
 def _features(model, params, x, mask):
   return model.apply({"params": params}, x, mask, method="features")
+
+
+def view_patch_embeddings(fit: ImageFit, data: dict, prep: PreparedData | None = None
+                          ) -> list[tuple[np.ndarray, np.ndarray]]:
+  """Per view of ``data``: ``(boxes (n, 4), embeddings (n, E))`` of every visible berry, in
+  the data set's sample order, which is the order of
+  ``jaxpick.pipeline.observe(plant, q_view=data["q_view"][v], camera=jaxpick.sim.RENDER_CAMERA)
+  .scene`` (plant order, visible berries): the GAT's patch embeddings of that scene
+  (``jaxpick.graphs.scenes_to_graphs(..., patches=[e for _, e in ...])``).
+  """
+  prep = prepare(data, geometry=fit.config.geometry, num_phases=fit.config.num_phases,
+                 obs_noise=fit.config.obs_noise) if prep is None else prep
+  out = []
+  for v in range(len(prep.inputs)):
+    idx = np.flatnonzero(prep.sample_view == v)
+    boxes = prep.box[idx]
+    out.append((boxes, patch_embeddings(fit, prep.inputs[v], boxes)))
+  return out

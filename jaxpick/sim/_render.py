@@ -31,8 +31,10 @@ MAX_DEPTH = 3.0
 """Depth (m) written where nothing is in front of the camera (the sky) and the clip of it."""
 
 
-class RenderError(RuntimeError):
-  """MuJoCo could not make an offscreen OpenGL context; the message says how to get one."""
+class RenderError(OSError):
+  """MuJoCo could not make an offscreen OpenGL context; the message says how to get one.
+  (An ``OSError``: what is missing is part of the system, and the jaxpick commands report it
+  in one line.)"""
 
 
 def scaled_camera(width: int, height: int, base: CameraParams = CameraParams()) -> CameraParams:

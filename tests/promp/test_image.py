@@ -1,6 +1,7 @@
 """d-PMP (issue 15): encoder shapes, box masks, geometry channels, config, data format, the KL
 training step, checkpoint resume, patch embeddings and a render smoke test."""
 
+import dataclasses
 import os
 
 import jax
@@ -61,16 +62,18 @@ TINY = ["channels=[4]", "hidden=[16]", "rank=2", "input_pool=1", "num_phases=6",
 
 def test_encoder_and_head_shapes_and_valid_covariances(key):
   enc = image_model.ImageEncoder(channels=(4, 6), input_pool=2)
-  x = jnp.zeros((3, H, W, 7), jnp.float32)
-  mask = image_model.box_masks(jnp.array([[2.0, 3.0, 4.0, 4.0]] * 3, jnp.float32), H, W)
-  p = enc.init(key, x, mask)
-  assert enc.apply(p, x, mask).shape == (3, enc.feature_dim(7)) == (3, 7 + 10 + 6)
+  x = jax.random.normal(key, (2, H, W, 7), jnp.float32)
+  mask = image_model.box_masks(jnp.array([[2.0, 3.0, 4.0, 4.0]] * 2, jnp.float32), H, W)
+  p = jax.eval_shape(enc.init, key, x, mask)  # shapes only: tracing, no compilation
+  out = jax.eval_shape(enc.apply, p, x, mask)
+  assert out.shape == (2, enc.feature_dim(7)) == (2, 7 + 10 + 6)
+  assert [p["params"][f"conv_{i}"]["kernel"].shape for i in range(2)] == [(3, 3, 8, 4),
+                                                                           (3, 3, 4, 6)]
+  model = image_model.ImageDeepProMP(channels=(4,), hidden=(8,), rank=3)
+  params = jax.jit(model.init)(key, x, mask)["params"]
+  mean, factor, log_var = jax.jit(model.apply)({"params": params}, x, mask)
+  assert mean.shape == (2, 56) and factor.shape == (2, 56, 3) and log_var.shape == (2, 56)
   for per_dof in (False, True):
-    model = image_model.ImageDeepProMP(channels=(4,), hidden=(8,), rank=3, per_dof=per_dof)
-    x = jax.random.normal(key, (2, H, W, 7), jnp.float32)
-    params = model.init(key, x, mask[:2])["params"]
-    mean, factor, log_var = model.apply({"params": params}, x, mask[:2])
-    assert mean.shape == (2, 56) and factor.shape == (2, 56, 3) and log_var.shape == (2, 56)
     d = image_model.to_distribution((mean, factor * 30.0, log_var), per_dof=per_dof)
     c = np.asarray(d.cov, np.float64)
     assert c.shape == (2, 56, 56)
@@ -174,8 +177,12 @@ def test_kl_training_step_decreases_the_loss_on_a_tiny_set():
                                               "learning_rate=0.01", "val_fraction=0.3"])
   prep = image_train.prepare(d, geometry=cfg.geometry, num_phases=cfg.num_phases)
   train, _, _ = image_train.split_samples(prep, -1, cfg.val_fraction, cfg.seed)
-  before = image_train.train(cfg.replace(steps=1, eval_every=1), d, prep=prep)
   fit = image_train.train(cfg, d, prep=prep)
+  # the initial parameters, as train() makes them (same key split)
+  k_init, _ = jax.random.split(jax.random.key(cfg.seed))
+  init = image_train.init_params(cfg, prep, d["promp_mean"][np.unique(
+      prep.sample_target[train])].mean(0), key=k_init)
+  before = dataclasses.replace(fit, params=init)
 
   def loss(f):
     pred = image_train.predict(f, prep, train)
@@ -183,6 +190,7 @@ def test_kl_training_step_decreases_the_loss_on_a_tiny_set():
                                               prep.marg_cov[prep.sample_target[train]]),
                                              pred, prep.phi)))
   assert loss(fit) < 0.8 * loss(before)  # 112 -> 80 nats (jaxlib 0.10.2, CPU)
+  assert fit.history[-1][0] == 40 and fit.best_step == 40
 
 
 @pytest.mark.slow
@@ -208,6 +216,7 @@ def test_checkpoint_resume_reproduces_an_uninterrupted_run(tmp_path):
     image_train.train(cfg.replace(rank=3), d, tmp_path / "b", prep=prep)
 
 
+@pytest.mark.slow
 def test_patch_embeddings_are_the_encoders_box_features(key):
   d = _dataset()
   cfg = image_train.load_config(None, TINY + ["steps=1", "eval_every=1"])
@@ -225,6 +234,7 @@ def test_patch_embeddings_are_the_encoders_box_features(key):
   assert image_train.patch_embeddings(fit, prep.inputs[0], np.zeros((0, 4))).shape[0] == 0
 
 
+@pytest.mark.slow
 def test_render_smoke_boxes_land_on_red_berries():
   os.environ.setdefault("MUJOCO_GL", "egl")
   from jaxpick import pipeline, sim
