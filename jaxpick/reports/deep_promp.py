@@ -129,3 +129,36 @@ def write_report(path, report: dict) -> pathlib.Path:
   path.parent.mkdir(parents=True, exist_ok=True)
   path.write_text(json.dumps(clean(report), indent=1))
   return path
+
+
+def markdown_tables(summary: dict) -> str:
+  """Markdown: mean +- SE over held-out targets per method, and the per-cluster means of KL
+  and RMSE (the best per cluster in bold)."""
+  from jaxpick.promp.image_eval import METHODS
+  ov = summary["overall"]
+  head = ("| method | held-out KL (sum, 25 phases) | RMSE to the demos (mrad) | end-point error "
+          "(mm) | valid samples, unconditioned | valid samples, goal-conditioned |")
+  out = [head, "|---|---|---|---|---|---|"]
+  scale = {"kl": (1.0, ".1f"), "rmse": (1e3, ".1f"), "end_error": (1e3, ".1f"),
+           "valid_uncond": (1.0, ".3f"), "valid_cond": (1.0, ".3f")}
+  for name in METHODS:
+    cells = []
+    for m, (k, fmt) in scale.items():
+      s = ov.get(f"{name}_{m}")
+      cells.append("-" if s is None else
+                   f"{format(s['mean'] * k, fmt)} +- {format(s['se'] * k, fmt)}")
+    out.append(f"| {LABELS[name]} | " + " | ".join(cells) + " |")
+  pc = summary["per_cluster"]
+  out += ["", "| held-out cluster | KL: " + " / ".join(LABELS[n] for n in METHODS)
+          + " | RMSE (mrad): " + " / ".join(LABELS[n] for n in METHODS) + " |",
+          "|---|---|---|"]
+  for c in sorted(pc, key=int):
+    row = pc[c]
+    cells = []
+    for m, k in (("kl", 1.0), ("rmse", 1e3)):
+      vals = [row[f"{n}_{m}"] * k for n in METHODS]
+      best = int(np.argmin(vals))
+      cells.append(" / ".join(f"**{v:.1f}**" if i == best else f"{v:.1f}"
+                              for i, v in enumerate(vals)))
+    out.append(f"| {c} | " + " | ".join(cells) + " |")
+  return "\n".join(out)
