@@ -528,10 +528,17 @@ def test_config_table_covers_every_field_and_defaults_are_the_shipped_default():
   assert set(FIELDS) == {f.name for f in dataclasses.fields(TrainConfig)}
   TrainConfig()   # the dataclass defaults pass their own checks
   # the other commands' run configs (jaxpick-promp's promp.json, ...) are checked by
-  # tests/test_run_configs.py; every other shipped config is a training config
+  # tests/test_run_configs.py, the d-PMP's by its own loader; every other shipped config is a
+  # training config
+  from jaxpick.promp import image_train
   others = {getattr(importlib.import_module(f"jaxpick.cli.{m}"), "CONFIG", None)
             for m in COMMANDS.values()}
-  train_configs = [p for p in CONFIG_DIR.glob("*.json") if p.name not in others]
+  train_configs = []
+  for p in CONFIG_DIR.glob("*.json"):
+    if p.name.startswith("deep_promp"):   # the d-PMP's configs (jaxpick-train-deep-promp)
+      image_train.load_config(p)
+    elif p.name not in others:
+      train_configs.append(p)
   assert len(train_configs) >= 5 and "default.json" in {p.name for p in train_configs}
   for p in train_configs:
     load_config(p)  # every shipped training config is valid
@@ -742,8 +749,13 @@ CLI_CASES = [
     ("validate", [], 2, "one of the arguments --real --demos is required"),
     ("validate", ["--demos", "d.npz", "--durations", "-1"], 2, "must be > 0.0"),
     ("validate", ["--demos", "d.npz", "--backend", "gpu"], 2, "invalid choice"),
-    ("deep_promp", ["--steps", "0"], 2, "--steps: must be >= 1"),
-    ("deep_promp", ["--demos", "no_such.npz"], 1, "no_such.npz: no such file"),
+    ("deep_promp", ["--mlp-steps", "-1"], 2, "--mlp-steps: must be >= 0"),
+    ("deep_promp", ["--data", "no_such.npz"], 1, "no_such.npz: no such image demonstration"),
+    ("deep_promp", ["--set", "rnk=3"], 1, "unknown config key 'rnk'"),
+    ("train_deep_promp", ["--set", "geometry=xyz"], 1, "geometry=\"xyz\""),
+    ("train_deep_promp", ["--config", "nope.json"], 1, "config file not found"),
+    ("deep_promp_data", ["--views", "0"], 2, "--views: must be >= 1"),
+    ("deep_promp_data", ["--demos", "no_such.npz"], 1, "no_such.npz: no such file"),
     ("demo", ["--skip", "everything"], 2, "unknown step(s) ['everything']"),
     ("demo", ["--gat-models", "0"], 2, "must be >= 1"),
 ]

@@ -11,6 +11,8 @@ command                module                         scripts/ wrapper
 ``jaxpick-heuristics`` :mod:`jaxpick.cli.heuristics`  ``scripts/report_heuristics.py``
 ``jaxpick-promp``      :mod:`jaxpick.cli.promp`       ``scripts/eval_promp.py``
 ``jaxpick-deep-promp`` :mod:`jaxpick.cli.deep_promp`  ``scripts/eval_deep_promp.py``
+``jaxpick-deep-promp-data`` :mod:`~.deep_promp_data`  ``scripts/make_deep_promp_data.py``
+``jaxpick-train-deep-promp`` :mod:`~.train_deep_promp` ``scripts/train_deep_promp.py``
 ``jaxpick-harvest``    :mod:`jaxpick.cli.harvest`     ``scripts/harvest.py``
 ``jaxpick-demos``      :mod:`jaxpick.cli.demos`       ``scripts/make_demos.py``
 ``jaxpick-dataset``    :mod:`jaxpick.cli.dataset`     ``scripts/make_dataset.py``
@@ -28,7 +30,9 @@ from jaxpick.cli._common import command, make_parser, setup_logging
 COMMANDS = {
     "jaxpick-demo": "demo", "jaxpick-train": "train", "jaxpick-eval": "evaluate",
     "jaxpick-heuristics": "heuristics", "jaxpick-promp": "promp",
-    "jaxpick-deep-promp": "deep_promp", "jaxpick-harvest": "harvest", "jaxpick-demos": "demos",
+    "jaxpick-deep-promp": "deep_promp", "jaxpick-deep-promp-data": "deep_promp_data",
+    "jaxpick-train-deep-promp": "train_deep_promp", "jaxpick-harvest": "harvest",
+    "jaxpick-demos": "demos",
     "jaxpick-dataset": "dataset", "jaxpick-validate": "validate",
 }
 """Console command -> module of :mod:`jaxpick.cli` (``[project.scripts]`` lists the same)."""

@@ -19,8 +19,8 @@ from jaxpick.promp._basis import basis_functions
 from jaxpick.promp._demos import DEFAULT_COND_NOISE
 from jaxpick.promp._distributions import (WeightDistribution, condition,
                                           fit_weight_distribution, sample_trajectories,
-                                          sample_weights, trajectory_mean, trajectory_step_cov)
-from jaxpick.promp._kl import gaussian_kl
+                                          sample_weights, trajectory_mean)
+from jaxpick.promp._kl import gaussian_kl, step_marginals, trajectory_kl
 
 
 def _logpdf_chol(x, mean, cov):
@@ -31,21 +31,10 @@ def _logpdf_chol(x, mean, cov):
                  + k * math.log(2 * math.pi))
 
 
-def _step_marginals(dist, phi, obs_noise):
-  return trajectory_mean(dist, phi), trajectory_step_cov(dist, phi, obs_noise)
-
-
 def _traj_loglik(y, dist, phi, obs_noise):
   """sum_t log N(y_t; Phi_t mu, Psi_t^T Sigma Psi_t + sigma_y^2 I): per-step joint marginals."""
-  m, c = _step_marginals(dist, phi, obs_noise)
+  m, c = step_marginals(dist, phi, obs_noise)
   return jnp.sum(jax.vmap(_logpdf_chol)(y, m, c))
-
-
-def _traj_kl(p, q, phi, obs_noise):
-  """sum_t KL of the per-step joint marginals (7-dim), with observation noise sigma_y^2."""
-  mp, cp = _step_marginals(p, phi, obs_noise)
-  mq, cq = _step_marginals(q, phi, obs_noise)
-  return jnp.sum(gaussian_kl(mp, cp, mq, cq))
 
 
 @functools.partial(jax.jit, static_argnames=("num_dofs", "obs_noise"))
@@ -69,7 +58,7 @@ def _group_stats(w, mask, q_end, q_grid, *, num_dofs, obs_noise):
     full = fit_weight_distribution(wg, mg, num_dofs=num_dofs)
     blk = fit_weight_distribution(wg, mg, num_dofs=num_dofs, block_diagonal=True)
     kl_cpl = gaussian_kl(full.mean, full.cov, blk.mean, blk.cov)
-    kl_cpl_t = _traj_kl(full, blk, phi, obs_noise)
+    kl_cpl_t = trajectory_kl(full, blk, phi, obs_noise)
 
     def leave(i):
       mi = mg & (jnp.arange(n) != i)
@@ -77,7 +66,7 @@ def _group_stats(w, mask, q_end, q_grid, *, num_dofs, obs_noise):
       lb = fit_weight_distribution(wg, mi, num_dofs=num_dofs, block_diagonal=True)
       kl_loo = gaussian_kl(lf.mean, lf.cov, full.mean, full.cov)
       kl_loo_b = gaussian_kl(lb.mean, lb.cov, blk.mean, blk.cov)
-      kl_loo_t = _traj_kl(lf, full, phi, obs_noise)
+      kl_loo_t = trajectory_kl(lf, full, phi, obs_noise)
       ll_f = _traj_loglik(qg[i], lf, phi, obs_noise)
       ll_b = _traj_loglik(qg[i], lb, phi, obs_noise)
       c = condition(lf, 1.0, qe[i], DEFAULT_COND_NOISE)

@@ -12,6 +12,9 @@ Public API (see ``docs/sim.md``):
   :func:`goal_configuration`
 - scene: :class:`PlantScene`, :func:`make_cluster`, :func:`scene_xml`
 - camera: :class:`CameraParams`, :func:`camera_pose`, :func:`box_to_target`, :func:`project`
+- renders (offscreen MuJoCo, ``MUJOCO_GL=egl``): :func:`render_views` (RGB + depth of the
+  eye-in-hand camera), :data:`RENDER_CAMERA` (256 x 144), :func:`scaled_camera`,
+  :data:`MAX_DEPTH`, :class:`RenderError`
 - demonstrations: :func:`make_demos`, :func:`save_demos`, :func:`load_demos`,
   :func:`check_demos`, :func:`load_or_make_demos`, :func:`min_jerk`
 - validation: :func:`validate` (``backend="auto" | "mjx" | "mujoco"``, sharded over all
@@ -54,6 +57,8 @@ from jaxpick.sim._kinematics import cpu_safe_jit
 from jaxpick.sim._rollout import (control_targets, feedforward_gain, host_threads, import_mjx,
                                   make_mjx_rollout, mjx_numpy_config, rollout_mujoco)
 from jaxpick.sim._validate import batch_mesh
+from jaxpick.sim._render import (MAX_DEPTH, RENDER_CAMERA, RenderError, render_views,
+                                 scaled_camera)
 from jaxpick.sim._scene import N_CLUSTERS, PlantScene, make_cluster, scene_xml
 from jaxpick.sim._validate import (Thresholds, ValidationResult, group_success_rate,
                                    best_sample, kinematic_check, resolve_backend, select_best,
@@ -79,4 +84,5 @@ __all__ = [
     "mjx_model_for", "REACH_POSTURE", "batch_mesh", "make_mjx_rollout", "import_mjx",
     "cpu_safe_jit", "feedforward_gain", "control_targets", "host_threads", "DEFAULT_SUBSTEPS",
     "mjx_numpy_config",
+    "MAX_DEPTH", "RENDER_CAMERA", "RenderError", "render_views", "scaled_camera",
 ]
