@@ -15,6 +15,7 @@ command                module                         scripts/ wrapper
 ``jaxpick-demos``      :mod:`jaxpick.cli.demos`       ``scripts/make_demos.py``
 ``jaxpick-dataset``    :mod:`jaxpick.cli.dataset`     ``scripts/make_dataset.py``
 ``jaxpick-validate``   :mod:`jaxpick.cli.validate`    ``scripts/validate_trajectories.py``
+``jaxpick-outcomes``   :mod:`jaxpick.cli.outcomes`    ``scripts/outcomes.py``
 =====================  =============================  ================================
 
 Every command shows its defaults in ``--help``, reports bad input (``DatasetError``,
@@ -30,6 +31,7 @@ COMMANDS = {
     "jaxpick-heuristics": "heuristics", "jaxpick-promp": "promp",
     "jaxpick-deep-promp": "deep_promp", "jaxpick-harvest": "harvest", "jaxpick-demos": "demos",
     "jaxpick-dataset": "dataset", "jaxpick-validate": "validate",
+    "jaxpick-outcomes": "outcomes",
 }
 """Console command -> module of :mod:`jaxpick.cli` (``[project.scripts]`` lists the same)."""
 

@@ -8,11 +8,18 @@ Usage (``jaxpick-harvest`` or ``python scripts/harvest.py``):
   jaxpick-harvest --benchmark [--out runs/benchmark] [--plants 100]
       [--shard I N] [--report-only] [--gat runs/gat] [--schedulers ...] [--bruise-force 1.5]
       [--dense] [--no-oracle]
+  jaxpick-harvest --benchmark --outcome runs/outcome [--schedulers min_max] [--no-oracle]
+      [--out runs/benchmark_outcome] [--pair runs/benchmark] [--shard I N] [--report-only]
 
 ``--benchmark``: the physical harvest benchmark (``jaxpick.pipeline.bench_report``): every
 scheduler (random, min-max, easiness and the GAT when a checkpoint is given or ``runs/gat``
 exists) in both modes plus the oracle, on the benchmark plants (``jaxpick.sim.make_plant``,
 seeds 0..plants-1); writes ``<out>/plants_*.jsonl``, ``report.json``, ``table.md``, plots.
+
+``--outcome DIR``: the outcome-trained scheduler (``jaxpick-outcomes train``, ``docs/outcomes.md``)
+on the same plants and keys, Pick-One, beside the heuristics named by ``--schedulers`` (none by
+default) and the oracle; writes ``<out>/runs_*.jsonl`` and ``outcome_report.json`` /
+``outcome_table.md`` (``jaxpick.reports.outcomes``), pairing with the runs in ``--pair`` folders.
 
 Otherwise writes ``<out>/report.json`` and one picture per scheduler and mode (the first cluster); prints
 a table. The work is done by :func:`jaxpick.pipeline.report.harvest_report`.
@@ -58,6 +65,10 @@ def parser():
                   help="benchmark: contact force (N) above which a berry is damaged "
                        "(default: jaxpick.sim.PickModel's)")
   ap.add_argument("--no-oracle", action="store_true", help="benchmark: leave the oracle out")
+  ap.add_argument("--outcome", default=None,
+                  help="benchmark: a trained outcome-scorer work dir (jaxpick-outcomes train)")
+  ap.add_argument("--pair", nargs="*", default=[],
+                  help="benchmark --outcome: folders with runs of the same plants to compare with")
   ap.add_argument("--plant-set", action="append", default=[], metavar="FIELD=VALUE",
                   help="benchmark: override a jaxpick.sim.PlantConfig field (repeatable)")
   return ap
@@ -67,6 +78,8 @@ def run(argv=None) -> dict:
   from jaxpick.pipeline.report import DENSE, HEURISTICS, format_harvest_report, harvest_report
   ap = parser()
   a = ap.parse_args(argv)
+  if a.benchmark and a.outcome is not None:
+    return _outcome_benchmark(a, ap)
   if a.benchmark:
     return _benchmark(a, ap)
   from jaxpick.sim import N_CLUSTERS
@@ -136,6 +149,38 @@ def _benchmark(a, ap):
   rep = benchmark_report(out)
   print(rep["table"])
   print(f"report: {out}/report.json")
+  return rep
+
+
+def _outcome_benchmark(a, ap):
+  from jaxpick import pipeline
+  from jaxpick.pipeline.report import HEURISTICS, load_or_make_demos
+  from jaxpick.reports.outcomes import outcome_benchmark_report
+  from jaxpick.train import outcome_scheduler
+  if not pathlib.Path(a.outcome).is_dir():
+    ap.error(f"--outcome: {a.outcome} is not a folder (a jaxpick-outcomes train work dir)")
+  if a.shard[1] < 1 or not 0 <= a.shard[0] < a.shard[1]:
+    ap.error(f"--shard: expected I N with 0 <= I < N, got {a.shard}")
+  out = a.out if a.out != "runs/harvest" else "runs/benchmark_outcome"
+  names = [] if a.schedulers == list(HEURISTICS) else a.schedulers
+  bad = set(names) - {"min_max", "easiness", "random"}
+  if bad:
+    ap.error(f"--schedulers: with --outcome, choose from min_max easiness random, not {sorted(bad)}")
+  if not a.report_only:
+    d, _ = load_or_make_demos(a.demos)
+    library = pipeline.fit_library(d)
+    learned = outcome_scheduler(a.outcome)
+    fns = {"outcome": lambda p: learned}
+    for n in names:
+      fns[n] = ((lambda p: pipeline.random_scheduler(p)) if n == "random" else
+                (lambda p, h=pipeline.heuristic_scheduler(n): h))
+    cfg = pipeline.BenchmarkConfig(pixel_noise=a.pixel_noise, depth_noise=a.depth_noise)
+    pipeline.harvest_plants(out, range(a.plants or 100), fns, library=library,
+                            oracle=not a.no_oracle, cfg=cfg, seed=a.seed, shard=tuple(a.shard),
+                            progress=lambda s: print(s, flush=True))
+  rep = outcome_benchmark_report([out, *a.pair], out)
+  print(rep["table"])
+  print(f"report: {out}/outcome_report.json")
   return rep
 
 

@@ -5,6 +5,7 @@ from jaxpick.models._dense import (DenseGATConv, DenseGATScheduler, DenseGraphs,
 from jaxpick.models._gat import (HEADS, GATConv, GATScheduler, PatchCNN, leaky_head, make_apply_fn,
                                  masked_segment_softmax)
 from jaxpick.models._step import StepGAT
+from jaxpick.models._outcome import OUTCOME_CHANNELS, OutcomeGAT
 from jaxpick.models.import_pyg import (gatconv_params, load_pyg_checkpoint,
                                         scheduler_params_from_pyg)
 from jaxpick.models._losses import (LossConfig, decode_orders, graph_log_softmax, loss_fn,
@@ -15,5 +16,5 @@ __all__ = [
     "GATConv", "GATScheduler", "HEADS", "PatchCNN", "gatconv_params", "load_pyg_checkpoint",
     "scheduler_params_from_pyg", "LossConfig", "decode_orders", "graph_log_softmax",
     "leaky_head", "loss_fn", "make_apply_fn", "masked_segment_softmax", "node_scores",
-    "pick_target", "plackett_luce_nll", "StepGAT",
+    "pick_target", "plackett_luce_nll", "StepGAT", "OUTCOME_CHANNELS", "OutcomeGAT",
 ]

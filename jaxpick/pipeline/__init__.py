@@ -18,6 +18,10 @@ Public API (see ``docs/pipeline.md``):
   :func:`random_scheduler`, statistics :func:`summarize`, :func:`mean_ci`,
   :func:`paired_difference`, :data:`BENCHMARK_METRICS`; files and plots in
   :mod:`jaxpick.pipeline.bench_report`
+- outcome labels (``docs/outcomes.md``): :func:`label_plant`, :func:`generate_outcomes`,
+  :func:`load_outcomes`, :class:`OutcomeConfig`, :func:`candidate_value`,
+  :func:`scene_from_dict`, :func:`harvest_plants` / :func:`merge_plant_runs` (extra schedulers
+  on the benchmark's plants and keys), :data:`OUTCOME_TRAIN_SEEDS`, :data:`OUTCOME_VALIDATION_SEEDS`
 """
 
 from jaxpick.pipeline._benchmark import METRICS as BENCHMARK_METRICS
@@ -27,6 +31,11 @@ from jaxpick.pipeline._benchmark import (BenchmarkConfig, PhysHarvest, PickAttem
 from jaxpick.pipeline._harvest import (MODES, HarvestResult, PickRecord, Scheduler,
                                        compare_modes, gat_scheduler, harvest,
                                        heuristic_scheduler)
+from jaxpick.pipeline._outcomes import TRAIN_SEEDS as OUTCOME_TRAIN_SEEDS
+from jaxpick.pipeline._outcomes import VALIDATION_SEEDS as OUTCOME_VALIDATION_SEEDS
+from jaxpick.pipeline._outcomes import (OutcomeConfig, candidate_value, generate_outcomes,
+                                        harvest_plants, label_plant, load_outcomes,
+                                        merge_plant_runs, scene_from_dict)
 from jaxpick.pipeline._observe import Observation, observe, view_configuration
 from jaxpick.pipeline._reach import (DEFAULT_STANDOFF, DEFAULT_STEPS, ProMPLibrary, ReachPlan,
                                      fit_library, library_from_distributions, plan_reach,
@@ -39,4 +48,7 @@ __all__ = [
     "plan_reach", "pregrasp_goal", "library_from_distributions",
     "BENCHMARK_METRICS", "BenchmarkConfig", "PhysHarvest", "PickAttempt", "harvest_physical",
     "mean_ci", "paired_difference", "plan_pick", "random_scheduler", "summarize",
+    "OUTCOME_TRAIN_SEEDS", "OUTCOME_VALIDATION_SEEDS", "OutcomeConfig", "candidate_value",
+    "generate_outcomes", "harvest_plants", "label_plant", "load_outcomes", "merge_plant_runs",
+    "scene_from_dict",
 ]

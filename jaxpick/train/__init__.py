@@ -6,6 +6,11 @@ from jaxpick.train._config import (CONFIG_DIR, FIELDS, ConfigError, FieldSpec, T
 from jaxpick.train._evaluate import baseline_metrics, ranks_from_scores, scheduler_metrics
 from jaxpick.train._loop import (ensemble_scores, epoch_order, evaluate, member_dirs,
                                  split_holdout, train_and_evaluate, train_ensemble)
+from jaxpick.train._outcome import (OutcomeTrainConfig, label_metrics, load_outcome_config,
+                                    outcome_config_from_dict, outcome_features, outcome_graphs,
+                                    outcome_human_agreement, outcome_loss, outcome_orders,
+                                    outcome_scheduler, predict_outcomes, restore_outcome,
+                                    scene_values, train_outcome, train_outcome_run)
 from jaxpick.train._parallel import (data_parallel_train_step, make_mesh, replicate, shard,
                                      stacked_batches)
 from jaxpick.train._pick_one import pick_one_ranks
@@ -21,6 +26,10 @@ from jaxpick.train._steps import (TrainState, create_optimizer, eval_step, init_
                                   train_step)
 
 __all__ = [
+    "OutcomeTrainConfig", "label_metrics", "load_outcome_config", "outcome_config_from_dict",
+    "outcome_features", "outcome_graphs", "outcome_human_agreement", "outcome_loss",
+    "outcome_orders", "outcome_scheduler", "predict_outcomes", "restore_outcome",
+    "scene_values", "train_outcome", "train_outcome_run",
     "RankerConfig", "fit_ranker", "lightgbm_available", "ranker_ranks", "decode",
     "train_members", "ABLATIONS", "ablation_table", "cross_validate", "evaluate_sequential", "format_cv", "format_split", "predict_sequential",
     "restore_sequential", "sequential_scheduler", "train_sequential", "train_sequential_run", "training_scenes",

@@ -82,8 +82,8 @@ def _init_members(model, tx, example, keys):
   return jax.vmap(one)(keys)
 
 
-@functools.partial(jax.jit, static_argnames=("model", "tx"))
-def _train_epoch(params, opt_state, batches, valid, keys, *, model, tx):
+@functools.partial(jax.jit, static_argnames=("model", "tx", "loss"))
+def _train_epoch(params, opt_state, batches, valid, keys, *, model, tx, loss=None):
   """One epoch for every member: ``lax.scan`` over the stacked batches, ``vmap`` over members.
 
   Args:
@@ -91,6 +91,7 @@ def _train_epoch(params, opt_state, batches, valid, keys, *, model, tx):
     batches: a stacked ``GraphsTuple`` (leading axis B).
     valid: (B,) bool; a False batch (filler that keeps the scan length static) changes nothing.
     keys: (M, B) dropout keys.
+    loss: ``(model output, graph) -> scalar`` (default: the ``pick`` head's loss).
   Returns:
     new params, opt_state and (M, B) batch losses.
   """
@@ -99,11 +100,11 @@ def _train_epoch(params, opt_state, batches, valid, keys, *, model, tx):
       p, o = carry
       graph, ok, key = inp
 
-      def loss(q):
+      def objective(q):
         out = model.apply({"params": q}, graph, deterministic=False, rngs={"dropout": key})
-        return loss_fn(out, graph, LOSS)
+        return loss_fn(out, graph, LOSS) if loss is None else loss(out, graph)
 
-      value, grads = jax.value_and_grad(loss)(p)
+      value, grads = jax.value_and_grad(objective)(p)
       with jax.numpy_dtype_promotion("standard"):
         updates, o2 = tx.update(grads, o, p)
       p2 = optax.apply_updates(p, updates)
@@ -120,7 +121,7 @@ def train_members(model: StepGAT, tx_fn, graphs: Sequence[jraph.GraphsTuple], *,
                   seeds: Sequence[int], epochs: int, batch_size: int,
                   slack: float | None = 1.25, shuffle_seed: int = 0,
                   budget: Budget | None = None, n_batches: int | None = None,
-                  progress=None) -> tuple[Any, np.ndarray]:
+                  progress=None, loss=None, init_params=None) -> tuple[Any, np.ndarray]:
   """Trains one model per seed on the same step graphs (teacher forcing), all at once.
 
   Args:
@@ -134,6 +135,10 @@ def train_members(model: StepGAT, tx_fn, graphs: Sequence[jraph.GraphsTuple], *,
       ``graphs``). Cross-validation passes the same values for every fold, so all folds
       share one compilation.
     progress: optional ``(epoch, mean_loss) -> None`` called after every epoch.
+    loss: ``(model output, graph) -> scalar``, a hashable function (default: the ``pick``
+      head's softmax loss; the outcome scorer passes its regression loss).
+    init_params: parameters stacked over members to start from (fine-tuning) instead of a
+      fresh initialisation.
 
   Returns:
     ``(params, losses)``: parameters stacked over members (leading axis ``len(seeds)``) and
@@ -150,6 +155,10 @@ def train_members(model: StepGAT, tx_fn, graphs: Sequence[jraph.GraphsTuple], *,
   roots = [jax.random.key(int(s)) for s in seeds]
   params, opt_state = _init_members(model, tx, example, jnp.stack(
       [jax.random.fold_in(r, 0) for r in roots]))
+  if init_params is not None:
+    params = init_params
+    with jax.numpy_dtype_promotion("standard"):
+      opt_state = jax.vmap(tx.init)(params)
   losses = []
   for epoch in range(epochs):
     order = np.random.default_rng([shuffle_seed, epoch]).permutation(len(graphs))
@@ -157,7 +166,8 @@ def train_members(model: StepGAT, tx_fn, graphs: Sequence[jraph.GraphsTuple], *,
     keys = jnp.stack([jax.random.split(jax.random.fold_in(jax.random.fold_in(r, 1), epoch),
                                        n_batches) for r in roots])
     params, opt_state, l = _train_epoch(params, opt_state, jax.tree.map(jnp.asarray, stacked),
-                                        jnp.asarray(valid), keys, model=model, tx=tx)
+                                        jnp.asarray(valid), keys, model=model, tx=tx,
+                                        loss=loss)
     losses.append(np.nanmean(np.asarray(l), 1))
     if progress is not None:
       progress(epoch, float(losses[-1].mean()))

@@ -1,0 +1,426 @@
+"""Outcome labels: what each candidate pick would do to a physical plant, at every step.
+
+For a generated plant (:func:`jaxpick.sim.make_plant`, training seeds disjoint from the
+benchmark's 0..99), :func:`label_plant` runs a Pick-One harvest exactly as the benchmark does
+(:func:`jaxpick.pipeline.harvest_physical`: observe the plant at rest with the untried ripe
+berries as ripe, target a noisy back-projected detection, plan the best-clearance ProMP
+sample, execute in physics, contacts on). Before every pick it *rolls out every remaining
+ripe candidate* the camera sees, ``num_samples`` times each (one detector-noise draw and one
+set of ProMP samples per roll-out), all from the current plant state in one batched
+:func:`jaxpick.sim.execute` call, and records per candidate:
+
+- ``clean``: the fraction of roll-outs that picked it undamaged;
+- ``picked``, ``target_damaged``: fractions; ``feasible``: roll-outs with a valid reach;
+- ``others_damaged``, ``others_lost``: mean number of *other* berries newly damaged / lost;
+- ``ripe_harmed``: mean number of other *ripe* berries newly damaged or lost;
+- ``disturbance``: mean displacement (m) of the other berries' rest centres, summed;
+- ``samples``: the raw roll-outs ``[picked, target_damaged, others_damaged, others_lost,
+  ripe_harmed, disturbance]``.
+
+Together with each step's observation (the :class:`jaxpick.data.Scene` the robot saw: boxes,
+ripeness, occlusion labels, depth), so a model trained on them uses observed inputs only; the
+simulator's state is never written as an input.
+
+**Advancing the plant** (the state distribution): with probability ``1 - explore`` the
+candidate of the largest label value (:func:`candidate_value`: ``clean - ripe_harmed - 10
+disturbance``, ties at random), otherwise a
+uniformly random candidate; the plant then takes the outcome of that candidate's first
+roll-out (the failure included: a tried berry is not tried again, as in the benchmark).
+The greedy part makes states the good scheduler visits; the random part covers the states
+after worse choices.
+
+**On disk** (:func:`generate_outcomes`): one JSON line per plant in
+``<out>/outcomes_<I>of<N>.jsonl`` (:data:`RECORD_VERSION`; field list in ``docs/outcomes.md``).
+A plant line is written only when it is complete, and plants already in the file are skipped,
+so a stopped run resumes and loses nothing finished; ``shard=(I, N)`` labels plants
+``plants[I::N]`` (several processes at once).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import pathlib
+import time
+from collections.abc import Callable, Sequence
+
+import jax
+import numpy as np
+
+from jaxpick import sim
+from jaxpick.data.scene import Scene
+from jaxpick.pipeline._benchmark import BenchmarkConfig, _target, plan_pick
+from jaxpick.pipeline._observe import observe, view_configuration
+from jaxpick.pipeline._reach import ProMPLibrary
+
+RECORD_VERSION = 1
+TRAIN_SEEDS = 10_000
+"""First training plant seed (the benchmark's held-out plants are seeds 0..99)."""
+VALIDATION_SEEDS = 20_000
+"""First validation plant seed (tuning: disjoint from training and from the benchmark)."""
+SAMPLE_FIELDS = ("picked", "target_damaged", "others_damaged", "others_lost", "ripe_harmed",
+                 "disturbance")
+
+
+@dataclasses.dataclass(frozen=True)
+class OutcomeConfig:
+  """Settings of the label generator.
+
+  Attributes:
+    num_samples: roll-outs per candidate (detector noise and ProMP draws), each executed.
+    explore: probability that the plant advances by a random candidate instead of the best.
+    backend: ``"mujoco"`` (C ``mujoco.rollout``) or ``"mjx"`` (one batched MJX call per step,
+      the batch padded to a multiple of ``mjx_pad`` so it compiles a few times per plant).
+    mjx_pad: MJX batch multiple.
+    bench: the harvest settings (:class:`jaxpick.pipeline.BenchmarkConfig`, the benchmark's).
+  """
+  num_samples: int = 4
+  explore: float = 0.3
+  backend: str = "mujoco"
+  mjx_pad: int = 32
+  bench: BenchmarkConfig = BenchmarkConfig()
+
+  def __post_init__(self):
+    if self.num_samples < 1:
+      raise ValueError(f"OutcomeConfig: num_samples must be >= 1, got {self.num_samples}")
+    if not 0.0 <= self.explore <= 1.0:
+      raise ValueError(f"OutcomeConfig: explore must be in [0, 1], got {self.explore}")
+    if self.backend not in ("mujoco", "mjx"):
+      raise ValueError(f"OutcomeConfig: backend must be 'mujoco' or 'mjx', got "
+                       f"{self.backend!r}")
+
+
+def _scene_dict(scene: Scene) -> dict:
+  return {"width": int(scene.width), "height": int(scene.height),
+          "boxes": np.round(np.asarray(scene.boxes, np.float64), 3).tolist(),
+          "ripe": np.asarray(scene.ripe, bool).astype(int).tolist(),
+          "occlusion": np.asarray(scene.occlusion, np.int64).tolist(),
+          "depth": np.round(np.asarray(scene.depth, np.float64), 5).tolist()}
+
+
+def scene_from_dict(d: dict, name: str = "outcome") -> Scene:
+  """The :class:`jaxpick.data.Scene` of a step record's ``scene`` (``order`` all 0)."""
+  n = len(d["boxes"])
+  return Scene(file_name=name, width=int(d["width"]), height=int(d["height"]),
+               boxes=np.asarray(d["boxes"], np.float64).reshape(n, 4),
+               ripe=np.asarray(d["ripe"], bool), occlusion=np.asarray(d["occlusion"], np.int64),
+               order=np.zeros(n, np.int64), depth=np.asarray(d["depth"], np.float64))
+
+
+HARM_WEIGHT = 1.0
+"""Value of one other ripe berry damaged or lost, in clean picks (one berry is one berry)."""
+DISTURBANCE_WEIGHT = 10.0
+"""Value of a metre of summed displacement of the other berries, in clean picks: the
+oracle's exchange rate (``ReachOutcome.disturbance``: 10 per damaged berry, 100 per metre)."""
+
+
+def candidate_value(label: dict, harm_weight: float = HARM_WEIGHT,
+                    disturbance_weight: float = DISTURBANCE_WEIGHT) -> float:
+  """The label value the generator's greedy policy maximises:
+  ``clean - harm_weight * ripe_harmed - disturbance_weight * disturbance``."""
+  return (float(label["clean"]) - harm_weight * float(label["ripe_harmed"])
+          - disturbance_weight * float(label["disturbance"]))
+
+
+def _rollout_key(root: jax.Array, step: int, berry: int, sample: int) -> jax.Array:
+  return jax.random.fold_in(jax.random.fold_in(jax.random.fold_in(root, step), berry + 1),
+                            sample)
+
+
+def label_plant(plant_sim: sim.PlantSim, library: ProMPLibrary, *, key: jax.Array,
+                cfg: OutcomeConfig = OutcomeConfig(),
+                camera: sim.CameraParams = sim.CameraParams(), mjx_fn=None) -> dict:
+  """Labels every step of one harvest of ``plant_sim`` (see the module docstring).
+
+  Args:
+    plant_sim: the compiled plant.
+    library: the ProMP library.
+    key: the plant's key (roll-out ``k`` of candidate berry ``b`` at step ``t`` uses
+      ``fold_in(fold_in(fold_in(key, t), b + 1), k)``; the policy's draws ``fold_in(key, 10**6
+      + t)``).
+    cfg: generator settings.
+    camera: the camera.
+    mjx_fn: the plant's MJX executor (``cfg.backend == "mjx"``; built when None).
+
+  Returns:
+    ``{"steps": [step record], "metrics": {...}, "labels": int, "rollouts": int,
+    "physics_steps": int}``; a step record is ``{"t", "scene", "berry_index", "candidates":
+    [{"det", "berry", "clean", ...}], "chosen": det, "chosen_by": "greedy" | "random"}``.
+  """
+  bc = cfg.bench
+  plant = plant_sim.plant
+  ripe = plant.ripe
+  home = np.asarray(sim.HOME_Q, np.float64)
+  state = sim.initial_state(plant_sim)
+  tried = np.zeros(plant.n_berries, bool)
+  if cfg.backend == "mjx" and mjx_fn is None:
+    mjx_fn = sim.make_mjx_executor(plant_sim)
+  steps, n_roll, n_phys = [], 0, 0
+  for t in range(int(ripe.sum())):
+    scene3d = sim.plant_scene(plant_sim, state)
+    left = state.present & ripe & ~tried
+    if not left.any():
+      break
+    q_view = view_configuration(scene3d.berries[left], home)
+    obs = observe(scene3d, present=state.present, ripe=ripe & ~tried, q_view=q_view,
+                  camera=camera)
+    dets = np.flatnonzero(obs.scene.ripe)
+    if dets.size == 0:
+      break
+    rows, owner = [], []          # owner: (candidate index, sample) of each executed row
+    feasible = np.zeros((len(dets), cfg.num_samples), bool)
+    for ci, det in enumerate(dets):
+      berry = int(obs.berry_index[det])
+      for k in range(cfg.num_samples):
+        k_det, k_reach = jax.random.split(_rollout_key(key, t, berry, k))
+        target = _target(obs, int(det), k_det, bc, camera)
+        full, _ = plan_pick(library, target, obs.q_view, scene3d, state.present, berry,
+                            key=k_reach, cfg=bc)
+        if len(full):
+          rows.append(full[0])
+          owner.append((ci, k))
+          feasible[ci, k] = True
+    outcomes = np.zeros((len(dets), cfg.num_samples, len(SAMPLE_FIELDS)))
+    new_states: dict = {}
+    if rows:
+      traj = np.stack(rows)
+      if cfg.backend == "mjx":
+        pad = -len(traj) % cfg.mjx_pad
+        traj = np.concatenate([traj, np.repeat(traj[:1], pad, 0)]) if pad else traj
+      trace = sim.execute(plant_sim, state, traj, backend=cfg.backend, mjx_fn=mjx_fn)
+      n_roll += len(rows)
+      n_phys += len(rows) * (bc.total_steps - 1) * plant_sim.substeps
+      for r, (ci, k) in enumerate(owner):
+        berry = int(obs.berry_index[dets[ci]])
+        out, new = sim.reach_outcome(plant_sim, state, trace, r, berry, bc.pick)
+        harmed = set(out.newly_damaged) | set(out.newly_lost)
+        outcomes[ci, k] = [out.picked, out.target_damaged, len(out.newly_damaged),
+                           len(out.newly_lost), sum(1 for i in harmed if ripe[i]),
+                           float(np.delete(out.displacement, berry).sum())]
+        new_states[(ci, k)] = new
+    cands = []
+    for ci, det in enumerate(dets):
+      o = outcomes[ci]
+      clean = o[:, 0] * (1 - o[:, 1])
+      cands.append({"det": int(det), "berry": int(obs.berry_index[det]),
+                    "clean": float(clean.mean()), "picked": float(o[:, 0].mean()),
+                    "target_damaged": float(o[:, 1].mean()),
+                    "others_damaged": float(o[:, 2].mean()), "others_lost": float(o[:, 3].mean()),
+                    "ripe_harmed": float(o[:, 4].mean()), "disturbance": float(o[:, 5].mean()),
+                    "feasible": float(feasible[ci].mean()),
+                    "samples": np.round(o, 5).tolist()})
+    pk = jax.random.fold_in(key, 10**6 + t)
+    u, tie = (np.asarray(x) for x in (jax.random.uniform(jax.random.fold_in(pk, 0)),
+                                      jax.random.uniform(jax.random.fold_in(pk, 1),
+                                                         (len(dets),))))
+    if float(u) < cfg.explore:
+      ci, how = int(np.floor(tie[0] * len(dets))) % len(dets), "random"
+    else:
+      v = np.array([candidate_value(c) for c in cands])
+      best = np.flatnonzero(v == v.max())
+      ci, how = int(best[np.argmax(tie[best])]), "greedy"
+    berry = int(obs.berry_index[dets[ci]])
+    tried[berry] = True
+    if (ci, 0) in new_states:
+      state = new_states[(ci, 0)]
+    steps.append({"t": t, "scene": _scene_dict(obs.scene),
+                  "berry_index": obs.berry_index.astype(int).tolist(), "candidates": cands,
+                  "chosen": int(dets[ci]), "chosen_by": how})
+  metrics = {"yield": int((state.picked & ~state.damaged & ripe).sum()),
+             "ripe_damaged": int((state.damaged & ripe).sum()), "lost": int(state.lost.sum())}
+  return {"steps": steps, "metrics": metrics, "labels": sum(len(s["candidates"]) for s in steps),
+          "rollouts": n_roll, "physics_steps": n_phys}
+
+
+def _shard_path(out_dir, shard) -> pathlib.Path:
+  return pathlib.Path(out_dir) / f"outcomes_{shard[0]}of{shard[1]}.jsonl"
+
+
+def _done_plants(path: pathlib.Path) -> set:
+  """Plants complete in a shard file; a torn last line (a killed writer) is dropped."""
+  if not path.exists():
+    return set()
+  done, good = set(), []
+  lines = path.read_text().splitlines()
+  for i, line in enumerate(lines):
+    try:
+      rec = json.loads(line)
+    except json.JSONDecodeError:
+      if i == len(lines) - 1:
+        break
+      raise ValueError(f"{path}: line {i + 1} is not JSON (a corrupt outcome file)") from None
+    done.add(int(rec["plant"]))
+    good.append(line)
+  if len(good) < len(lines):   # rewrite without the torn tail, so appends stay line-aligned
+    path.write_text("".join(g + "\n" for g in good))
+  return done
+
+
+def generate_outcomes(out_dir, plants: Sequence[int], *, library: ProMPLibrary,
+                      cfg: OutcomeConfig = OutcomeConfig(), shard: tuple[int, int] = (0, 1),
+                      seed: int = 0, plant_config: sim.PlantConfig = sim.PlantConfig(),
+                      progress: Callable[[str], None] | None = None,
+                      max_plants: int | None = None,
+                      deadline: float | None = None) -> pathlib.Path:
+  """Labels plants ``plants[shard[0]::shard[1]]`` into ``<out>/outcomes_<I>of<N>.jsonl``.
+
+  Each plant's key is ``fold_in(key(seed), plant)``. A line is appended (and flushed, fsynced)
+  only when its plant is complete; plants already in the file are skipped.
+
+  Args:
+    out_dir: output folder.
+    plants: plant seeds (use :data:`TRAIN_SEEDS` / :data:`VALIDATION_SEEDS` ranges, never the
+      benchmark's 0..99).
+    library, cfg, plant_config: as :func:`label_plant` / :func:`jaxpick.sim.make_plant`.
+    shard: ``(I, N)``.
+    progress: ``str -> None``, one line per plant.
+    max_plants: stop after this many new plants; deadline: ``time.time()`` after which no new
+      plant is started.
+
+  Raises:
+    ValueError: a benchmark plant (seed < 100) is asked for.
+  """
+  plants = [int(p) for p in plants]
+  held = [p for p in plants if p < 100]
+  if held:
+    raise ValueError(f"generate_outcomes: plants {held[:5]} are the benchmark's held-out "
+                     "seeds 0..99; label disjoint seeds (e.g. TRAIN_SEEDS + i)")
+  if shard[1] < 1 or not 0 <= shard[0] < shard[1]:
+    raise ValueError(f"generate_outcomes: shard must be (I, N) with 0 <= I < N, got {shard}")
+  out = pathlib.Path(out_dir)
+  out.mkdir(parents=True, exist_ok=True)
+  path = _shard_path(out, shard)
+  done = _done_plants(path)
+  root = jax.random.key(seed)
+  todo = [p for p in plants[shard[0]::shard[1]] if p not in done]
+  meta = {"version": RECORD_VERSION, "seed": seed, "cfg": _jsonable(dataclasses.asdict(cfg)),
+          "plant_config": _jsonable(dataclasses.asdict(plant_config))}
+  (out / f"meta_{shard[0]}of{shard[1]}.json").write_text(json.dumps(meta, indent=1))
+  n_new = 0
+  with open(path, "a") as f:
+    for p in todo:
+      if (max_plants is not None and n_new >= max_plants) or \
+          (deadline is not None and time.time() > deadline):
+        break
+      t0 = time.perf_counter()
+      ps = sim.make_plant_sim(sim.make_plant(p, plant_config))
+      rec = label_plant(ps, library, key=jax.random.fold_in(root, p), cfg=cfg)
+      wall = time.perf_counter() - t0
+      line = {"version": RECORD_VERSION, "plant": p, "n_ripe": int(ps.plant.ripe.sum()),
+              "n_unripe": int((~ps.plant.ripe).sum()), "wall_seconds": round(wall, 3), **rec}
+      f.write(json.dumps(line) + "\n")
+      f.flush()
+      os.fsync(f.fileno())
+      n_new += 1
+      if progress is not None:
+        progress(f"plant {p}: {len(rec['steps'])} steps, {rec['labels']} labels, "
+                 f"{rec['rollouts']} roll-outs, yield {rec['metrics']['yield']}, {wall:.1f} s "
+                 f"({len(done) + n_new}/{len(done) + len(todo)} in shard {shard[0]}/{shard[1]})")
+  return path
+
+
+def _jsonable(x):
+  if isinstance(x, dict):
+    return {k: _jsonable(v) for k, v in x.items()}
+  if isinstance(x, (list, tuple)):
+    return [_jsonable(v) for v in x]
+  if isinstance(x, (np.floating, np.integer)):
+    return x.item()
+  return x
+
+
+def load_outcomes(out_dir) -> list[dict]:
+  """Every plant record of ``<out>/outcomes_*.jsonl`` (sorted by plant; a torn last line
+  is skipped, duplicates keep the first).
+
+  Raises:
+    ValueError: no outcome file, a record of another version, or a line that is not JSON.
+  """
+  files = sorted(pathlib.Path(out_dir).glob("outcomes_*.jsonl"))
+  if not files:
+    raise ValueError(f"load_outcomes: no outcomes_*.jsonl in {out_dir}")
+  recs = {}
+  for path in files:
+    lines = path.read_text().splitlines()
+    for i, line in enumerate(lines):
+      try:
+        rec = json.loads(line)
+      except json.JSONDecodeError:
+        if i == len(lines) - 1:
+          continue
+        raise ValueError(f"{path}: line {i + 1} is not JSON") from None
+      if rec.get("version") != RECORD_VERSION:
+        raise ValueError(f"{path}: line {i + 1}: record version {rec.get('version')}, "
+                         f"expected {RECORD_VERSION}")
+      recs.setdefault(int(rec["plant"]), rec)
+  return [recs[p] for p in sorted(recs)]
+
+
+def harvest_plants(out_dir, plants: Sequence[int], schedulers: dict, *, library: ProMPLibrary,
+                   modes: Sequence[str] = ("pick_one",), oracle: bool = False,
+                   cfg: BenchmarkConfig = BenchmarkConfig(),
+                   plant_config: sim.PlantConfig = sim.PlantConfig(), seed: int = 0,
+                   shard: tuple[int, int] = (0, 1), tag: str = "runs",
+                   progress: Callable[[str], None] | None = None) -> pathlib.Path:
+  """Harvests plants ``plants[I::N]`` with given schedulers, one JSON line per plant in
+  ``<out>/<tag>_<I>of<N>.jsonl`` in the benchmark's line format (``plant``, ``n_ripe``,
+  ``n_unripe``, ``runs``: ``{"<name>/<mode>" | "oracle": metrics}``, ``seconds``), with the
+  benchmark's key per plant (``fold_in(key(seed), plant)``), so runs written here pair with
+  :func:`jaxpick.pipeline.bench_report.run_benchmark`'s plant by plant (common random
+  numbers). Plants already in the file are skipped.
+
+  Args:
+    schedulers: ``{name: plant seed -> Scheduler}`` (a factory, so a stateful scheduler such
+      as the random one starts afresh on every plant).
+  """
+  from jaxpick.pipeline._benchmark import harvest_physical
+  out = pathlib.Path(out_dir)
+  out.mkdir(parents=True, exist_ok=True)
+  path = out / f"{tag}_{shard[0]}of{shard[1]}.jsonl"
+  done = _done_plants(path)
+  root = jax.random.key(seed)
+  with open(path, "a") as f:
+    for p in [int(p) for p in plants][shard[0]::shard[1]]:
+      if p in done:
+        continue
+      t0 = time.perf_counter()
+      ps = sim.make_plant_sim(sim.make_plant(p, plant_config))
+      key = jax.random.fold_in(root, p)
+      runs = {}
+      for name, make in schedulers.items():
+        for mode in modes:
+          runs[f"{name}/{mode}"] = harvest_physical(ps, library, make(p), key=key, mode=mode,
+                                                    cfg=cfg).metrics
+      if oracle:
+        runs["oracle"] = harvest_physical(ps, library, "oracle", key=key, cfg=cfg).metrics
+      line = {"plant": p, "n_ripe": int(ps.plant.ripe.sum()),
+              "n_unripe": int((~ps.plant.ripe).sum()), "runs": runs,
+              "seconds": round(time.perf_counter() - t0, 2)}
+      f.write(json.dumps(line) + "\n")
+      f.flush()
+      os.fsync(f.fileno())
+      if progress is not None:
+        progress(f"plant {p}: " + ", ".join(f"{r} {m['yield']}/{m['ripe']}"
+                                            for r, m in runs.items())
+                 + f" ({line['seconds']:.1f} s)")
+  return path
+
+
+def merge_plant_runs(*dirs) -> dict:
+  """``{run: {plant: metrics}}`` from every ``*.jsonl`` plant-line file (``plants_*`` of the
+  benchmark, ``runs_*`` of :func:`harvest_plants`) in ``dirs``; a run seen twice for a plant
+  keeps the first."""
+  per: dict = {}
+  for d in dirs:
+    for f in sorted(pathlib.Path(d).glob("*.jsonl")):
+      for line in f.read_text().splitlines():
+        if not line.strip():
+          continue
+        try:
+          r = json.loads(line)
+        except json.JSONDecodeError:
+          continue   # a torn last line of a stopped run
+        for run, m in r.get("runs", {}).items():
+          per.setdefault(run, {}).setdefault(int(r["plant"]), m)
+  return per
