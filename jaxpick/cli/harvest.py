@@ -67,6 +67,8 @@ def parser():
   ap.add_argument("--no-oracle", action="store_true", help="benchmark: leave the oracle out")
   ap.add_argument("--outcome", default=None,
                   help="benchmark: a trained outcome-scorer work dir (jaxpick-outcomes train)")
+  ap.add_argument("--no-outcome-run", action="store_true",
+                  help="benchmark --outcome: only the --schedulers runs (e.g. more baselines)")
   ap.add_argument("--pair", nargs="*", default=[],
                   help="benchmark --outcome: folders with runs of the same plants to compare with")
   ap.add_argument("--plant-set", action="append", default=[], metavar="FIELD=VALUE",
@@ -163,16 +165,18 @@ def _outcome_benchmark(a, ap):
     ap.error(f"--shard: expected I N with 0 <= I < N, got {a.shard}")
   out = a.out if a.out != "runs/harvest" else "runs/benchmark_outcome"
   names = [] if a.schedulers == list(HEURISTICS) else a.schedulers
-  bad = set(names) - {"min_max", "easiness", "random"}
+  bad = set(names) - {"min_max", "easiness", "random", "nearest"}
   if bad:
-    ap.error(f"--schedulers: with --outcome, choose from min_max easiness random, not {sorted(bad)}")
+    ap.error(f"--schedulers: with --outcome, choose from min_max easiness random nearest, not "
+             f"{sorted(bad)}")
   if not a.report_only:
     d, _ = load_or_make_demos(a.demos)
     library = pipeline.fit_library(d)
     learned = outcome_scheduler(a.outcome)
-    fns = {"outcome": lambda p: learned}
+    fns = {} if a.no_outcome_run else {"outcome": lambda p: learned}
     for n in names:
       fns[n] = ((lambda p: pipeline.random_scheduler(p)) if n == "random" else
+                (lambda p, h=pipeline.nearest_scheduler(): h) if n == "nearest" else
                 (lambda p, h=pipeline.heuristic_scheduler(n): h))
     cfg = pipeline.BenchmarkConfig(pixel_noise=a.pixel_noise, depth_noise=a.depth_noise)
     pipeline.harvest_plants(out, range(a.plants or 100), fns, library=library,

@@ -20,7 +20,7 @@ Public API (see ``docs/pipeline.md``):
   :mod:`jaxpick.pipeline.bench_report`
 - outcome labels (``docs/outcomes.md``): :func:`label_plant`, :func:`generate_outcomes`,
   :func:`load_outcomes`, :class:`OutcomeConfig`, :func:`candidate_value`,
-  :func:`scene_from_dict`, :func:`harvest_plants` / :func:`merge_plant_runs` (extra schedulers
+  :func:`scene_from_dict`, :func:`nearest_scheduler` (the depth rule), :func:`harvest_plants` / :func:`merge_plant_runs` (extra schedulers
   on the benchmark's plants and keys), :data:`OUTCOME_TRAIN_SEEDS`, :data:`OUTCOME_VALIDATION_SEEDS`
 """
 
@@ -35,7 +35,8 @@ from jaxpick.pipeline._outcomes import TRAIN_SEEDS as OUTCOME_TRAIN_SEEDS
 from jaxpick.pipeline._outcomes import VALIDATION_SEEDS as OUTCOME_VALIDATION_SEEDS
 from jaxpick.pipeline._outcomes import (OutcomeConfig, candidate_value, generate_outcomes,
                                         harvest_plants, label_plant, load_outcomes,
-                                        merge_plant_runs, scene_from_dict)
+                                        merge_plant_runs, nearest_scheduler,
+                                        scene_from_dict)
 from jaxpick.pipeline._observe import Observation, observe, view_configuration
 from jaxpick.pipeline._reach import (DEFAULT_STANDOFF, DEFAULT_STEPS, ProMPLibrary, ReachPlan,
                                      fit_library, library_from_distributions, plan_reach,
@@ -50,5 +51,5 @@ __all__ = [
     "mean_ci", "paired_difference", "plan_pick", "random_scheduler", "summarize",
     "OUTCOME_TRAIN_SEEDS", "OUTCOME_VALIDATION_SEEDS", "OutcomeConfig", "candidate_value",
     "generate_outcomes", "harvest_plants", "label_plant", "load_outcomes", "merge_plant_runs",
-    "scene_from_dict",
+    "nearest_scheduler", "scene_from_dict",
 ]

@@ -424,3 +424,15 @@ def merge_plant_runs(*dirs) -> dict:
         for run, m in r.get("runs", {}).items():
           per.setdefault(run, {}).setdefault(int(r["plant"]), m)
   return per
+
+
+def nearest_scheduler():
+  """Ripe berries by increasing observed depth (``Scene.depth``; ties: x then y of the box):
+  the depth rule the outcome scorer is compared with (``docs/outcomes.md``)."""
+  def schedule_fn(scene: Scene) -> np.ndarray:
+    r = np.flatnonzero(scene.ripe)
+    if scene.depth is None:
+      raise ValueError(f"nearest_scheduler: scene {scene.file_name!r} carries no depth")
+    b = np.asarray(scene.boxes)[r]
+    return r[np.lexsort((b[:, 1], b[:, 0], np.asarray(scene.depth)[r]))]
+  return schedule_fn

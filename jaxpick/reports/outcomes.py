@@ -24,7 +24,8 @@ def gap_test(per_plant: dict, run: str = "outcome/pick_one", base: str = "min_ma
   - ``gap``: the same of ``oracle - base``;
   - ``excess``: of ``(run - base) - (oracle - base) / 2`` per plant; the criterion holds when
     its CI lies above 0 (``passes``), i.e. the gain exceeds half the gap with 95 % confidence;
-  - ``fraction_closed``: gain / gap (point estimates);
+  - ``fraction_closed``: gain / gap (point estimates); ``passes_point``: the mean gain is at
+    least half the mean gap and the mean ripe damage is not higher;
   - ``ripe_damage_diff``: paired ``run - base`` of ripe berries damaged (must be <= 0).
   """
   from jaxpick.pipeline import mean_ci
@@ -36,7 +37,15 @@ def gap_test(per_plant: dict, run: str = "outcome/pick_one", base: str = "min_ma
          "excess": mean_ci(gain - gap / 2), "ripe_damage_diff": mean_ci(d(run) - d(base))}
   out["fraction_closed"] = (out["gain"]["mean"] / out["gap"]["mean"]
                             if out["gap"]["mean"] else float("nan"))
-  out["passes"] = bool(out["excess"]["lo"] > 0 and out["ripe_damage_diff"]["mean"] <= 0)
+  # Percentile bootstrap over plants (paired resampling, fixed seed) of the ratio of means.
+  rng = np.random.default_rng(0)
+  idx = rng.integers(0, len(plants), (10_000, len(plants)))
+  num, den = gain[idx].mean(1), gap[idx].mean(1)
+  ratio = np.where(den > 0, num / np.where(den > 0, den, 1.0), np.nan)
+  out["fraction_closed_ci"] = np.nanpercentile(ratio, [2.5, 97.5]).tolist()
+  no_worse = out["ripe_damage_diff"]["mean"] <= 0
+  out["passes"] = bool(out["excess"]["lo"] > 0 and no_worse)
+  out["passes_point"] = bool(out["gain"]["mean"] >= out["gap"]["mean"] / 2 and no_worse)
   return out
 
 
@@ -56,9 +65,11 @@ def format_table(summary: dict, test: dict | None) -> str:
   if test is not None:
     lines += ["", f"{test['plants']} plants. Gain of the outcome scheduler over min-max: "
               f"{ci(test['gain'])}; oracle gap {ci(test['gap'])}; fraction closed "
-              f"{test['fraction_closed']:.2f}; gain - gap/2: {ci(test['excess'])}; ripe damage "
-              f"vs min-max {ci(test['ripe_damage_diff'])}. Criterion (gain - gap/2 > 0 with "
-              f"95 % CI, damage not higher): {'met' if test['passes'] else 'NOT met'}."]
+              f"{test['fraction_closed']:.2f} [{test['fraction_closed_ci'][0]:.2f}, "
+              f"{test['fraction_closed_ci'][1]:.2f}] (bootstrap); gain - gap/2: {ci(test['excess'])}; ripe damage "
+              f"vs min-max {ci(test['ripe_damage_diff'])}. Mean gain >= half the mean gap, damage "
+              f"not higher: {'yes' if test['passes_point'] else 'no'}; with 95 % confidence "
+              f"(gain - gap/2 CI above 0): {'yes' if test['passes'] else 'no'}."]
   return "\n".join(lines)
 
 

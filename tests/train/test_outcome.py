@@ -72,18 +72,19 @@ def test_scorer_invariant_to_node_order_and_padding():
   params = target["params"]
   rng = np.random.default_rng(1)
   s = _scene(rng, 7)
-  v = scene_values(cfg, params, s, max_nodes=16)
-  np.testing.assert_allclose(scene_values(cfg, params, s, max_nodes=32), v, rtol=1e-5, atol=1e-6)
+  v = scene_values(cfg, params, s, max_nodes=8)
+  np.testing.assert_allclose(scene_values(cfg, params, s, max_nodes=16), v, rtol=1e-5, atol=1e-6)
   for _ in range(3):
     perm = rng.permutation(s.n)
     sp = Scene(file_name="p", width=s.width, height=s.height, boxes=s.boxes[perm],
                ripe=s.ripe[perm], occlusion=s.occlusion[perm], order=s.order[perm],
                depth=s.depth[perm])
-    np.testing.assert_allclose(scene_values(cfg, params, sp, max_nodes=16), v[perm], rtol=1e-5,
+    np.testing.assert_allclose(scene_values(cfg, params, sp, max_nodes=8), v[perm], rtol=1e-5,
                                atol=1e-6)
   assert np.all(np.isneginf(v[~s.ripe])) and np.all(np.isfinite(v[s.ripe]))
 
 
+@pytest.mark.slow
 def test_tiny_training_decreases_loss_and_learns_the_rule():
   recs = _records(16)
   graphs, _ = outcome_graphs(recs, TINY)
@@ -93,6 +94,7 @@ def test_tiny_training_decreases_loss_and_learns_the_rule():
   assert m["best_choice_rate"][0] > 0.7   # the nearest ripe berry is the clean one
 
 
+@pytest.mark.slow
 def test_run_checkpoint_restore_and_scheduler(tmp_path):
   data = _write(_records(6), tmp_path / "labels")
   cfg = dataclasses.replace(TINY, epochs=2)
