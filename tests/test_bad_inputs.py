@@ -524,8 +524,12 @@ def test_config_table_covers_every_field_and_defaults_are_the_shipped_default():
   from jaxpick.train._config import CONFIG_DIR, FIELDS
   assert set(FIELDS) == {f.name for f in dataclasses.fields(TrainConfig)}
   TrainConfig()   # the dataclass defaults pass their own checks
+  from jaxpick.train import load_outcome_config
   for p in CONFIG_DIR.glob("*.json"):
-    load_config(p)  # every shipped config is valid
+    if p.name.startswith("outcome"):
+      load_outcome_config(p)  # the outcome scorer's own schema (docs/outcomes.md)
+    else:
+      load_config(p)  # every shipped config is valid
   assert load_config() == load_config(CONFIG_DIR / "default.json")
 
 

@@ -27,8 +27,9 @@ from jaxpick.cli._common import (command, fraction, make_parser, nonnegative_int
 
 def parser():
   ap = make_parser("jaxpick-outcomes", __doc__)
-  sub = ap.add_subparsers(dest="cmd", required=True)
-  g = sub.add_parser("generate", help="label generated plants")
+  sub = ap.add_subparsers(dest="cmd", required=True, help="generate, train or human")
+  fmt = {"formatter_class": ap.formatter_class}
+  g = sub.add_parser("generate", help="label generated plants", **fmt)
   g.add_argument("--out", default="runs/outcomes", help="output folder")
   g.add_argument("--plants", type=positive_int, default=200, help="plants to label")
   g.add_argument("--start", type=nonnegative_int, default=10_000,
@@ -43,13 +44,14 @@ def parser():
   g.add_argument("--time-limit", type=positive_float, default=None,
                  help="start no new plant after this many seconds")
   g.add_argument("--seed", type=nonnegative_int, default=0, help="root seed")
-  t = sub.add_parser("train", help="train the outcome scorer")
+  t = sub.add_parser("train", help="train the outcome scorer", **fmt)
   t.add_argument("--config", default=None, help="config JSON (default configs/outcome.json)")
   t.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                  help="override a config field (repeatable)")
   t.add_argument("--data", default="runs/outcomes", help="outcome label folder")
   t.add_argument("--workdir", default="runs/outcome", help="output folder")
-  h = sub.add_parser("human", help="agreement with the human orders on the real val split")
+  h = sub.add_parser("human", help="agreement with the human orders on the real val split",
+                     **fmt)
   h.add_argument("--workdir", default="runs/outcome", help="a trained outcome run")
   for p in (g, t, h):
     p.add_argument("--debug", action="store_true", help="show tracebacks")
