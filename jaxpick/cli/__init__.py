@@ -17,6 +17,7 @@ command                module                         scripts/ wrapper
 ``jaxpick-demos``      :mod:`jaxpick.cli.demos`       ``scripts/make_demos.py``
 ``jaxpick-dataset``    :mod:`jaxpick.cli.dataset`     ``scripts/make_dataset.py``
 ``jaxpick-validate``   :mod:`jaxpick.cli.validate`    ``scripts/validate_trajectories.py``
+``jaxpick-outcomes``   :mod:`jaxpick.cli.outcomes`    ``scripts/outcomes.py``
 =====================  =============================  ================================
 
 Every command shows its defaults in ``--help``, reports bad input (``DatasetError``,
@@ -34,6 +35,7 @@ COMMANDS = {
     "jaxpick-train-deep-promp": "train_deep_promp", "jaxpick-harvest": "harvest",
     "jaxpick-demos": "demos",
     "jaxpick-dataset": "dataset", "jaxpick-validate": "validate",
+    "jaxpick-outcomes": "outcomes",
 }
 """Console command -> module of :mod:`jaxpick.cli` (``[project.scripts]`` lists the same)."""
 

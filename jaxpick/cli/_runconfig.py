@@ -20,7 +20,7 @@ import pathlib
 from collections.abc import Callable, Sequence
 from typing import Any
 
-from jaxpick.train import ConfigError, read_config_file
+from jaxpick.train import ConfigError, parse_override, read_config_file
 
 _NOT_CONFIG = {"help", "debug", "config", "set"}
 
@@ -130,13 +130,7 @@ def resolve(make: Callable[[], argparse.ArgumentParser], shipped: str,
         setattr(args, k, v)
   sets, sources = {}, {}
   for o in args.set:
-    if "=" not in o:
-      raise ConfigError(f"--set {o}: expected KEY=VALUE")
-    k, v = (t.strip() for t in o.split("=", 1))
-    try:
-      sets[k] = json.loads(v)
-    except json.JSONDecodeError:
-      sets[k] = v
+    k, sets[k] = parse_override(o)
     sources[k] = f"--set {o}"
   for k, v in _apply(options, sets, "--set", sources).items():
     setattr(args, k, v)

@@ -50,20 +50,31 @@ class StepGAT(nn.Module):
     ``graph.edges`` is ``{"e": (E, D), "mask": (E,) bool}``: edges with mask False (and
     jraph's padding edges) carry no message.
     """
-    if self.hp.hidden < 1 or self.hp.heads < 1 or self.hp.num_layers < 0:
-      raise ValueError(f"StepGAT: hidden and heads must be >= 1 and num_layers >= 0, got "
-                       f"hidden={self.hp.hidden}, heads={self.hp.heads}, num_layers={self.hp.num_layers}")
-    width = self.hp.hidden * self.hp.heads
-    edges, emask = graph_edges(graph, self.hp.use_edge_features)
-    h = nn.relu(nn.Dense(width, name="encoder")(graph.nodes["x"]))
-    for i in range(self.hp.num_layers):
-      m = GATConv(self.hp.hidden, heads=self.hp.heads, concat=True,
-                  attention_dropout=self.hp.attention_dropout, add_self_loops=self.hp.self_loops,
-                  v2=self.hp.v2, name=f"conv{i + 1}")(h, graph.senders, graph.receivers, edges,
-                                                   emask, deterministic=deterministic)
-      h = h + nn.Dropout(self.hp.dropout)(nn.relu(m), deterministic=deterministic)
-    h = nn.relu(nn.Dense(width, name="head_hidden")(h))
-    h = nn.Dropout(self.hp.dropout)(h, deterministic=deterministic)
+    h = residual_trunk(self, graph, deterministic=deterministic)
     # No bias: a softmax over a step's nodes is shift-invariant, so a bias would get only
     # rounding-noise gradients (which Adam would turn into full-size steps).
     return nn.Dense(1, use_bias=False, name="head_out")(h)
+
+
+def residual_trunk(module: nn.Module, graph: jraph.GraphsTuple, *,
+                   deterministic: bool) -> Array:
+  """``encoder -> [GAT -> ReLU -> Dropout, + skip] x L -> Dense -> ReLU -> Dropout``: the
+  node embeddings ``(N, H*C)`` of :class:`StepGAT` and the outcome scorer, from
+  ``module.hp``. Called inside a compact ``__call__`` (the submodules belong to ``module``:
+  ``encoder``, ``conv1..L``, ``head_hidden``), so both networks share parameter names."""
+  hp = module.hp
+  if hp.hidden < 1 or hp.heads < 1 or hp.num_layers < 0:
+    raise ValueError(f"{type(module).__name__}: hidden and heads must be >= 1 and num_layers "
+                     f">= 0, got hidden={hp.hidden}, heads={hp.heads}, "
+                     f"num_layers={hp.num_layers}")
+  width = hp.hidden * hp.heads
+  edges, emask = graph_edges(graph, hp.use_edge_features)
+  h = nn.relu(nn.Dense(width, name="encoder")(graph.nodes["x"]))
+  for i in range(hp.num_layers):
+    m = GATConv(hp.hidden, heads=hp.heads, concat=True, attention_dropout=hp.attention_dropout,
+                add_self_loops=hp.self_loops, v2=hp.v2, name=f"conv{i + 1}")(
+                    h, graph.senders, graph.receivers, edges, emask,
+                    deterministic=deterministic)
+    h = h + nn.Dropout(hp.dropout)(nn.relu(m), deterministic=deterministic)
+  h = nn.relu(nn.Dense(width, name="head_hidden")(h))
+  return nn.Dropout(hp.dropout)(h, deterministic=deterministic)

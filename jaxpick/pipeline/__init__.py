@@ -22,6 +22,10 @@ Public API (see ``docs/pipeline.md``):
   condition -> validate, timed per stage) / :class:`PickPlan`, :func:`make_gat_ranker` (the
   GAT compiled once for a fixed budget), :func:`make_sequential_ranker` (the sequential GAT's
   first pick in one forward pass)
+- outcome labels (``docs/outcomes.md``): :func:`label_plant`, :func:`generate_outcomes`,
+  :func:`load_outcomes`, :class:`OutcomeConfig`, :func:`candidate_value`,
+  :func:`scene_from_dict`, :func:`nearest_scheduler` (the depth rule), :func:`harvest_plants` / :func:`merge_plant_runs` (extra schedulers
+  on the benchmark's plants and keys), :data:`OUTCOME_TRAIN_SEEDS`, :data:`OUTCOME_VALIDATION_SEEDS`
 """
 
 from jaxpick.pipeline._benchmark import METRICS as BENCHMARK_METRICS
@@ -33,6 +37,12 @@ from jaxpick.pipeline._harvest import (MODES, HarvestResult, PickRecord, Schedul
                                        heuristic_scheduler)
 from jaxpick.pipeline._latency import (PickPlan, make_gat_ranker, make_sequential_ranker,
                                        plan_first_pick)
+from jaxpick.pipeline._outcomes import TRAIN_SEEDS as OUTCOME_TRAIN_SEEDS
+from jaxpick.pipeline._outcomes import VALIDATION_SEEDS as OUTCOME_VALIDATION_SEEDS
+from jaxpick.pipeline._outcomes import (OutcomeConfig, candidate_value, generate_outcomes,
+                                        harvest_plants, label_plant, load_outcomes,
+                                        merge_plant_runs, nearest_scheduler,
+                                        scene_from_dict)
 from jaxpick.pipeline._observe import Observation, observe, view_configuration
 from jaxpick.pipeline._reach import (DEFAULT_STANDOFF, DEFAULT_STEPS, ProMPLibrary, ReachPlan,
                                      fit_library, library_from_distributions, plan_reach,
@@ -46,4 +56,7 @@ __all__ = [
     "BENCHMARK_METRICS", "BenchmarkConfig", "PhysHarvest", "PickAttempt", "harvest_physical",
     "mean_ci", "paired_difference", "plan_pick", "random_scheduler", "summarize",
     "PickPlan", "make_gat_ranker", "make_sequential_ranker", "plan_first_pick",
+    "OUTCOME_TRAIN_SEEDS", "OUTCOME_VALIDATION_SEEDS", "OutcomeConfig", "candidate_value",
+    "generate_outcomes", "harvest_plants", "label_plant", "load_outcomes", "merge_plant_runs",
+    "nearest_scheduler", "scene_from_dict",
 ]

@@ -24,7 +24,6 @@ import dataclasses
 import functools
 import json
 import os
-import pathlib
 import time
 from collections.abc import Callable
 from typing import Any
@@ -138,12 +137,6 @@ def _check(name: str, value: Any, source: str) -> Any:
     raise ConfigError(str(e)) from None
 
 
-def config_dir() -> pathlib.Path:
-  """The shipped configs (``configs/``, or ``jaxpick/configs`` in a wheel)."""
-  from jaxpick.train import CONFIG_DIR
-  return CONFIG_DIR
-
-
 def load_config(path: str | os.PathLike | None = DEFAULT_CONFIG,
                 overrides: list[str] | tuple[str, ...] = ()) -> DeepProMPConfig:
   """Reads a JSON config (a path, or the name of one in ``configs/``) and ``key=value``
@@ -153,33 +146,15 @@ def load_config(path: str | os.PathLike | None = DEFAULT_CONFIG,
     ConfigError: unreadable file, unknown key, malformed override or bad value, in one line
       naming the file or ``--set KEY=VALUE``.
   """
+  from jaxpick.train import parse_override, read_config_file
   d: dict[str, Any] = {}
   src = "DeepProMPConfig defaults"
   if path is not None:
-    p = pathlib.Path(path)
-    if not p.exists() and (config_dir() / p).exists():
-      p = config_dir() / p
-    if not p.is_file():
-      shipped = ", ".join(sorted(c.name for c in config_dir().glob("deep_promp*.json")))
-      raise ConfigError(f"{p}: config file not found (shipped d-PMP configs: {shipped})")
-    try:
-      d = json.loads(p.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
-      raise ConfigError(f"{p}: cannot read config ({e})") from e
-    if not isinstance(d, dict):
-      raise ConfigError(f"{p}: a config file holds one JSON object, got {type(d).__name__}")
-    d.pop("_comment", None)
-    src = str(p)
+    d, src = read_config_file(path)
   for k, v in d.items():
     d[k] = _check(k, v, src)
   for o in overrides:
-    if not isinstance(o, str) or "=" not in o:
-      raise ConfigError(f"--set {o}: expected KEY=VALUE")
-    k, v = (t.strip() for t in o.split("=", 1))
-    try:
-      val = json.loads(v)
-    except json.JSONDecodeError:
-      val = v
+    k, val = parse_override(o)
     d[k] = _check(k, val, f"--set {o}")
   return DeepProMPConfig(**d)
 

@@ -373,6 +373,22 @@ def read_config_file(path: str | os.PathLike, *, error: type[Exception] = Config
   return d, str(p)
 
 
+def parse_override(o: str) -> tuple[str, Any]:
+  """``(key, value)`` of one ``--set KEY=VALUE``: the value parsed as JSON when it is JSON
+  (``3e-3``, ``["box","ripe"]``, ``null``, ``true``), else taken as a string (``listwise``).
+
+  Raises:
+    ConfigError: no ``=`` (one line naming the override).
+  """
+  if not isinstance(o, str) or "=" not in o:
+    raise ConfigError(f"--set {o}: expected KEY=VALUE")
+  k, v = (t.strip() for t in o.split("=", 1))
+  try:
+    return k, json.loads(v)
+  except json.JSONDecodeError:
+    return k, v
+
+
 def load_config(path: str | os.PathLike | None = DEFAULT_CONFIG,
                 overrides: list[str] | tuple[str, ...] = ()) -> TrainConfig:
   """Reads a JSON config file and applies ``key=value`` overrides.
@@ -395,14 +411,8 @@ def load_config(path: str | os.PathLike | None = DEFAULT_CONFIG,
     d, src = read_config_file(path)
   sources = {}
   for o in overrides:
-    if not isinstance(o, str) or "=" not in o:
-      raise ConfigError(f"--set {o}: expected KEY=VALUE")
-    k, v = (t.strip() for t in o.split("=", 1))
+    k, d[k] = parse_override(o)
     if k not in FIELDS:
       raise _unknown_key(k, f"--set {o}")
-    try:
-      d[k] = json.loads(v)
-    except json.JSONDecodeError:
-      d[k] = v
     sources[k] = "--set"
   return config_from_dict(d, source=src, sources=sources)
