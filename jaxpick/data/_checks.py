@@ -7,6 +7,7 @@ import json
 import math
 import numbers
 import os
+import pathlib
 import warnings
 
 import numpy as np
@@ -32,6 +33,47 @@ def read_json(path, what: str):
     raise DatasetError(f"{path}: {what} file not found") from e
   except (json.JSONDecodeError, UnicodeDecodeError) as e:
     raise DatasetError(f"{path}: malformed JSON in the {what} file: {e}") from e
+
+
+def read_json_lines(path) -> tuple[list[tuple[int, str, object]], bool]:
+  """The records of a JSON-lines file that a writer appends to, one record per line.
+
+  Blank lines are skipped. A torn last line (a writer killed mid-line) is dropped and reported;
+  any other line that is not JSON is an error naming the file and the line.
+
+  Returns:
+    ``([(line number, raw line, record)], torn)``.
+
+  Raises:
+    DatasetError: a line other than the last is not JSON.
+  """
+  lines = pathlib.Path(path).read_text(encoding="utf-8").splitlines()
+  rows, torn = [], False
+  for i, line in enumerate(lines):
+    if not line.strip():
+      continue
+    try:
+      rows.append((i + 1, line, json.loads(line)))
+    except json.JSONDecodeError:
+      if i == len(lines) - 1:
+        torn = True
+        break
+      raise DatasetError(f"{path}: line {i + 1} is not JSON (a corrupt file)") from None
+  return rows, torn
+
+
+def to_jsonable(x):
+  """``x`` with NumPy scalars and arrays turned into Python numbers and lists (dicts, lists
+  and tuples recursively), for ``json.dumps``."""
+  if isinstance(x, dict):
+    return {k: to_jsonable(v) for k, v in x.items()}
+  if isinstance(x, (list, tuple)):
+    return [to_jsonable(v) for v in x]
+  if isinstance(x, np.ndarray):
+    return x.tolist()
+  if isinstance(x, (np.floating, np.integer, np.bool_)):
+    return x.item()
+  return x
 
 
 def number(value, where: str, name: str) -> float:

@@ -142,7 +142,7 @@ def step_scenes(scenes: Sequence[Scene], n_max: int | None = None, *,
 
 # ----------------------------------------------------------------------------- features
 
-def _rank01(values, valid):
+def rank01(values, valid):
   """Rank of ``values`` among ``valid`` entries, ascending, in [0, 1]; ties share the mean
   rank (so no slot index decides); 0 where not valid."""
   lt = (values[None, :] < values[:, None]) & valid[None, :]
@@ -207,11 +207,11 @@ def step_features(boxes, ripe, occlusion, scene_mask, size, picked, last, *,
     elif name == "picked":
       cols[name] = [picked.astype(jnp.float32)]
     elif name == "rel_x":
-      cols[name] = [(cx - _masked_max(cx, pick)) / w_img, _rank01(-cx, pick)]
+      cols[name] = [(cx - _masked_max(cx, pick)) / w_img, rank01(-cx, pick)]
     elif name == "rel_y":
-      cols[name] = [(cy - _masked_max(cy, pick)) / h_img, _rank01(-cy, pick)]
+      cols[name] = [(cy - _masked_max(cy, pick)) / h_img, rank01(-cy, pick)]
     elif name == "rel_area":
-      cols[name] = [area / _masked_max(area, pick), _rank01(-area, pick)]
+      cols[name] = [area / _masked_max(area, pick), rank01(-area, pick)]
     elif name == "rel_class":
       best = _masked_min(cls, pick)
       cols[name] = [(cls - best) / 3.0, (cls == best).astype(jnp.float32)]
@@ -225,14 +225,14 @@ def step_features(boxes, ripe, occlusion, scene_mask, size, picked, last, *,
       d = schedule.box_distance(boxes, jnp.broadcast_to(lb, boxes.shape)) / diag
       lcx = lb[0] + lb[2] / 2
       zero = jnp.float32(0)
-      cols[name] = [jnp.where(has, d, zero), jnp.where(has, _rank01(d, pick), zero),
+      cols[name] = [jnp.where(has, d, zero), jnp.where(has, rank01(d, pick), zero),
                     jnp.where(has, (cx - lcx) / w_img, zero),
                     jnp.broadcast_to(has, cx.shape).astype(jnp.float32)]
     elif name == "n_left":
       cols[name] = [jnp.ones(cx.shape, jnp.float32) / mf]
     elif name == "min_dist":
       md = jnp.minimum(schedule.min_distances(boxes, keep) / diag, jnp.float32(1))
-      cols[name] = [md, _rank01(-md, pick)]
+      cols[name] = [md, rank01(-md, pick)]
     elif name == "rule":
       best = pick & (cls == _masked_min(cls, pick))
       right = x + w

@@ -49,7 +49,7 @@ import jax
 import numpy as np
 
 from jaxpick import sim
-from jaxpick.data.scene import Scene
+from jaxpick.data import Scene, read_json_lines, to_jsonable
 from jaxpick.pipeline._benchmark import BenchmarkConfig, _target, plan_pick
 from jaxpick.pipeline._observe import observe, view_configuration
 from jaxpick.pipeline._reach import ProMPLibrary
@@ -241,19 +241,10 @@ def _done_plants(path: pathlib.Path) -> set:
   """Plants complete in a shard file; a torn last line (a killed writer) is dropped."""
   if not path.exists():
     return set()
-  done, good = set(), []
-  lines = path.read_text().splitlines()
-  for i, line in enumerate(lines):
-    try:
-      rec = json.loads(line)
-    except json.JSONDecodeError:
-      if i == len(lines) - 1:
-        break
-      raise ValueError(f"{path}: line {i + 1} is not JSON (a corrupt outcome file)") from None
-    done.add(int(rec["plant"]))
-    good.append(line)
-  if len(good) < len(lines):   # rewrite without the torn tail, so appends stay line-aligned
-    path.write_text("".join(g + "\n" for g in good))
+  rows, torn = read_json_lines(path)
+  if torn:   # rewrite without the torn tail, so appends stay line-aligned
+    path.write_text("".join(raw + "\n" for _, raw, _ in rows))
+  done = {int(rec["plant"]) for _, _, rec in rows}
   return done
 
 
@@ -294,8 +285,8 @@ def generate_outcomes(out_dir, plants: Sequence[int], *, library: ProMPLibrary,
   done = _done_plants(path)
   root = jax.random.key(seed)
   todo = [p for p in plants[shard[0]::shard[1]] if p not in done]
-  meta = {"version": RECORD_VERSION, "seed": seed, "cfg": _jsonable(dataclasses.asdict(cfg)),
-          "plant_config": _jsonable(dataclasses.asdict(plant_config))}
+  meta = {"version": RECORD_VERSION, "seed": seed, "cfg": to_jsonable(dataclasses.asdict(cfg)),
+          "plant_config": to_jsonable(dataclasses.asdict(plant_config))}
   (out / f"meta_{shard[0]}of{shard[1]}.json").write_text(json.dumps(meta, indent=1))
   n_new = 0
   with open(path, "a") as f:
@@ -320,16 +311,6 @@ def generate_outcomes(out_dir, plants: Sequence[int], *, library: ProMPLibrary,
   return path
 
 
-def _jsonable(x):
-  if isinstance(x, dict):
-    return {k: _jsonable(v) for k, v in x.items()}
-  if isinstance(x, (list, tuple)):
-    return [_jsonable(v) for v in x]
-  if isinstance(x, (np.floating, np.integer)):
-    return x.item()
-  return x
-
-
 def load_outcomes(out_dir) -> list[dict]:
   """Every plant record of ``<out>/outcomes_*.jsonl`` (sorted by plant; a torn last line
   is skipped, duplicates keep the first).
@@ -342,16 +323,9 @@ def load_outcomes(out_dir) -> list[dict]:
     raise ValueError(f"load_outcomes: no outcomes_*.jsonl in {out_dir}")
   recs = {}
   for path in files:
-    lines = path.read_text().splitlines()
-    for i, line in enumerate(lines):
-      try:
-        rec = json.loads(line)
-      except json.JSONDecodeError:
-        if i == len(lines) - 1:
-          continue
-        raise ValueError(f"{path}: line {i + 1} is not JSON") from None
+    for i, _, rec in read_json_lines(path)[0]:
       if rec.get("version") != RECORD_VERSION:
-        raise ValueError(f"{path}: line {i + 1}: record version {rec.get('version')}, "
+        raise ValueError(f"{path}: line {i}: record version {rec.get('version')}, "
                          f"expected {RECORD_VERSION}")
       recs.setdefault(int(rec["plant"]), rec)
   return [recs[p] for p in sorted(recs)]

@@ -19,6 +19,7 @@ import jax
 import numpy as np
 
 from jaxpick import sim
+from jaxpick.data import read_json_lines, to_jsonable
 from jaxpick.reports import _plots
 from jaxpick.pipeline import BENCHMARK_METRICS as METRICS
 from jaxpick.pipeline import (BenchmarkConfig, fit_library, gat_scheduler, harvest_physical,
@@ -68,8 +69,8 @@ def run_benchmark(out_dir, *, plants: Sequence[int] = range(DEFAULT_PLANTS),
     elif name != "random":
       raise ValueError(f"run_benchmark: unknown scheduler {name!r}; known: {SCHEDULERS}")
   root = jax.random.key(seed)
-  meta = {"demos": where, "cfg": _jsonable(dataclasses.asdict(cfg)),
-          "plant_config": _jsonable(dataclasses.asdict(plant_config)),
+  meta = {"demos": where, "cfg": to_jsonable(dataclasses.asdict(cfg)),
+          "plant_config": to_jsonable(dataclasses.asdict(plant_config)),
           "schedulers": list(schedulers), "modes": list(modes), "oracle": oracle,
           "gat_checkpoint": None if gat_checkpoint is None else str(gat_checkpoint)}
   (out / f"meta_{shard[0]}of{shard[1]}.json").write_text(json.dumps(meta, indent=1))
@@ -107,22 +108,12 @@ def run_benchmark(out_dir, *, plants: Sequence[int] = range(DEFAULT_PLANTS),
   return path
 
 
-def _jsonable(x):
-  if isinstance(x, dict):
-    return {k: _jsonable(v) for k, v in x.items()}
-  if isinstance(x, (list, tuple)):
-    return [_jsonable(v) for v in x]
-  return x
-
-
 def load_plants(out_dir) -> list[dict]:
   """Every plant line of every shard file in ``out_dir`` (sorted by plant, duplicates dropped)."""
   seen = {}
   for f in sorted(pathlib.Path(out_dir).glob("plants_*.jsonl")):
-    for line in f.read_text().splitlines():
-      if line.strip():
-        r = json.loads(line)
-        seen.setdefault(r["plant"], r)
+    for _, _, r in read_json_lines(f)[0]:
+      seen.setdefault(r["plant"], r)
   return [seen[k] for k in sorted(seen)]
 
 

@@ -72,6 +72,16 @@ class RunCheckpoints:
     """Opens a work dir's checkpoints for reading (no config check, nothing written)."""
     return cls(workdir, None)
 
+  @classmethod
+  def read(cls, workdir: str | os.PathLike, which: str, target: Any) -> tuple[Any, dict]:
+    """``(state, meta)`` of a work dir's ``which`` checkpoint (``"best"`` or ``"latest"``),
+    restored against ``target``; the managers are closed again."""
+    ck = cls.open_existing(workdir)
+    try:
+      return ck.restore(which, target)
+    finally:
+      ck.close()
+
   def latest_step(self) -> int | None:
     return self.latest.latest_step()
 
@@ -189,9 +199,5 @@ def restore_params(checkpoint: str | os.PathLike, which: str = "best"):
                         warmup_steps=config.warmup_steps, total_steps=10,
                         grad_clip=config.grad_clip)
   target = init_state(model, tx, ex, key=jax.random.key(0))
-  ck = RunCheckpoints.open_existing(wd)
-  try:
-    state, meta = ck.restore(which, target)
-  finally:
-    ck.close()
+  state, _ = RunCheckpoints.read(wd, which, target)
   return config, state.params

@@ -43,7 +43,7 @@ import numpy as np
 import optax
 
 from jaxpick.data import Scene
-from jaxpick.graphs import (DEFAULT_STEP_FEATURES, StepConfig, budget_for, dense_edges,
+from jaxpick.graphs import (DEFAULT_STEP_FEATURES, rank01, StepConfig, budget_for, dense_edges,
                             edge_features, pad_batch, step_features, step_scenes,
                             teacher_states)
 from jaxpick.models import GATHyperparams, LossConfig, OutcomeGAT, hparams_of, loss_fn
@@ -166,15 +166,6 @@ def load_outcome_config(path=None, overrides: Sequence[str] = ()) -> OutcomeTrai
 
 # ----------------------------------------------------------------------------- features
 
-def _rank01(values, valid):
-  lt = (values[None, :] < values[:, None]) & valid[None, :]
-  eq = (values[None, :] == values[:, None]) & valid[None, :]
-  f32 = jnp.float32
-  r = lt.sum(1).astype(f32) + f32(0.5) * (eq.sum(1) - 1).astype(f32)
-  m = valid.sum().astype(f32)
-  return jnp.where(valid, r / jnp.maximum(m - 1, f32(1)), f32(0))
-
-
 def outcome_features(boxes, ripe, occlusion, scene_mask, size, depth, *, config: StepConfig,
                      use_depth: bool = True):
   """Node features ``(N, F)`` of one padded observation (no pick made in it yet).
@@ -197,7 +188,7 @@ def outcome_features(boxes, ripe, occlusion, scene_mask, size, depth, *, config:
   dmin = jnp.where(jnp.isfinite(dmin), dmin, jnp.float32(0))
   kf = jnp.maximum(keep.sum(), 1).astype(jnp.float32)
   dmean = jnp.sum(jnp.where(keep, d, jnp.float32(0))) / kf
-  cols = jnp.stack([d, d - dmin, _rank01(d, pick), d - dmean], 1)
+  cols = jnp.stack([d, d - dmin, rank01(d, pick), d - dmean], 1)
   cols = jnp.where(keep[:, None], cols, jnp.float32(0))
   return jnp.concatenate([x, cols], 1), keep, pick
 
@@ -545,11 +536,7 @@ def restore_outcome(workdir) -> tuple[OutcomeTrainConfig, Any]:
   """``(config, params)`` of an outcome run's checkpoint."""
   workdir = pathlib.Path(workdir)
   config = outcome_config_from_dict(read_config(workdir), source=str(workdir / "config.json"))
-  ck = RunCheckpoints.open_existing(workdir)
-  try:
-    state, _ = ck.restore("best", _target(config))
-  finally:
-    ck.close()
+  state, _ = RunCheckpoints.read(workdir, "best", _target(config))
   return config, state["params"]
 
 

@@ -276,11 +276,7 @@ def restore_sequential(workdir: str | os.PathLike) -> tuple[TrainConfig, Any]:
   config = config_from_dict(d, source=os.fspath(workdir / "config.json"))
   if not config.sequential:
     raise CheckpointError(f"{workdir}: not a sequential scheduler run (sequential=false)")
-  ck = RunCheckpoints.open_existing(workdir)
-  try:
-    state, _ = ck.restore("best", _target(config))
-  finally:
-    ck.close()
+  state, _ = RunCheckpoints.read(workdir, "best", _target(config))
   return config, state["params"]
 
 
