@@ -62,6 +62,22 @@ def read_json_lines(path) -> tuple[list[tuple[int, str, object]], bool]:
   return rows, torn
 
 
+def read_npz(path, *, missing: str) -> dict:
+  """All arrays of an ``.npz`` file as a dict.
+
+  Raises:
+    DatasetError: ``f"{path}: {missing}"`` when there is no such file; unreadable contents.
+  """
+  path = pathlib.Path(path)
+  if not path.is_file():
+    raise DatasetError(f"{path}: {missing}")
+  try:
+    with np.load(path) as f:
+      return {k: f[k] for k in f.files}
+  except (OSError, ValueError) as e:
+    raise DatasetError(f"{path}: not a readable .npz file ({e})") from e
+
+
 def to_jsonable(x):
   """``x`` with NumPy scalars and arrays turned into Python numbers and lists (dicts, lists
   and tuples recursively), for ``json.dumps``."""

@@ -49,7 +49,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from jaxpick.data import DatasetError
+from jaxpick.data import DatasetError, read_npz
 
 FORMAT_VERSION = 1
 DATASET_KEYS = ("format_version", "image", "depth", "intrinsics", "q_view", "cam_pose",
@@ -243,14 +243,8 @@ def load_dataset(path: str | os.PathLike) -> dict[str, np.ndarray]:
     DatasetError: missing or unreadable file, or contents that break the format.
   """
   path = pathlib.Path(path)
-  if not path.is_file():
-    raise DatasetError(f"{path}: no such image demonstration set (write one with "
-                       f"jaxpick-deep-promp-data --out {path.parent})")
-  try:
-    with np.load(path) as f:
-      d = {k: f[k] for k in f.files}
-  except (OSError, ValueError) as e:
-    raise DatasetError(f"{path}: not a readable .npz file ({e})") from e
+  d = read_npz(path, missing="no such image demonstration set (write one with "
+                              f"jaxpick-deep-promp-data --out {path.parent})")
   check_dataset(d, str(path))
   return d
 

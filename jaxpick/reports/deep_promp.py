@@ -8,24 +8,19 @@ import pathlib
 
 import numpy as np
 
+from jaxpick.reports import _plots
+
 LABELS = {"image": "d-PMP (image)", "image_per_dof": "d-PMP per-DoF", "goal_mlp": "3-D-goal MLP",
           "nearest": "nearest demo ProMP"}
 COLOURS = {"image": "tab:red", "image_per_dof": "tab:orange", "goal_mlp": "tab:blue",
            "nearest": "tab:gray"}
 
 
-def _plt():
-  import matplotlib
-  matplotlib.use("Agg")
-  import matplotlib.pyplot as plt
-  return plt
-
-
 def plot_loco(result: dict, summary: dict, path) -> pathlib.Path:
   """Validation curves of the image model per fold, and per-cluster held-out KL and RMSE
   (mean +- SE over the cluster's targets) of every method."""
   from jaxpick.promp.image_eval import METHODS
-  plt = _plt()
+  plt = _plots.plt()
   rows = result["rows"]
   clusters = sorted({r["cluster"] for r in rows})
   fig, axes = plt.subplots(1, 3, figsize=(15, 4))
@@ -53,18 +48,13 @@ def plot_loco(result: dict, summary: dict, path) -> pathlib.Path:
     if m == "kl":
       ax.set_yscale("log")
     ax.legend(fontsize=7)
-  fig.tight_layout()
-  path = pathlib.Path(path)
-  path.parent.mkdir(parents=True, exist_ok=True)
-  fig.savefig(path, dpi=70)
-  plt.close(fig)
-  return path
+  return pathlib.Path(_plots.save(fig, path, dpi=70))
 
 
 def plot_fan(figure: dict, path) -> pathlib.Path:
   """The render with the target box and the tcp paths of sampled trajectories (image model
   and nearest demo ProMP) and of the target's demonstrations, projected into the view."""
-  plt = _plt()
+  plt = _plots.plt()
   from matplotlib.patches import Rectangle
   img = figure["image"]
   h, w = img.shape[:2]
@@ -84,12 +74,7 @@ def plot_fan(figure: dict, path) -> pathlib.Path:
     ax.axis("off")
   fig.suptitle(f"held-out cluster {figure['cluster']}, berry {figure['target']}, view "
                f"{figure['view']} (box: green)", fontsize=9)
-  fig.tight_layout()
-  path = pathlib.Path(path)
-  path.parent.mkdir(parents=True, exist_ok=True)
-  fig.savefig(path, dpi=80)
-  plt.close(fig)
-  return path
+  return pathlib.Path(_plots.save(fig, path, dpi=80))
 
 
 def format_table(summary: dict) -> str:

@@ -43,7 +43,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxpick.data.scene import DatasetError
+from jaxpick.data import DatasetError, read_npz
 from jaxpick.sim import _kinematics as K
 from jaxpick.sim import _model, _scene
 
@@ -217,14 +217,8 @@ def load_demos(path: str | os.PathLike) -> dict[str, np.ndarray]:
     DatasetError: file missing or unreadable, or the contents break the format.
   """
   path = pathlib.Path(path)
-  if not path.is_file():
-    raise DatasetError(f"{path}: no such demonstration file (write one with "
-                       "scripts/make_demos.py --out runs/demos)")
-  try:
-    with np.load(path) as f:
-      d = {k: f[k] for k in f.files}
-  except (OSError, ValueError) as e:
-    raise DatasetError(f"{path}: not a readable .npz file ({e})") from e
+  d = read_npz(path, missing="no such demonstration file (write one with "
+                              "scripts/make_demos.py --out runs/demos)")
   check_demos(d, str(path))
   return d
 
