@@ -91,3 +91,46 @@ def test_no_attribute_reaches_into_a_private_module():
         if m.group(1) != own and not code.lstrip().startswith(("from", "import")):
           bad.append(f"{f.relative_to(REPO)}:{i} {m.group(0)}")
   assert not bad, "private attributes used across packages:\n" + "\n".join(bad)
+
+
+def _package_graph():
+  """``{package: {packages it imports}}`` over every import, lazy ones included."""
+  graph = {}
+  for f in ROOT.rglob("*.py"):
+    own = _package(f)
+    if own is None:
+      continue
+    for _, module, names in _imports(f):
+      parts = module.split(".")
+      if parts[0] != "jaxpick":
+        continue
+      targets = [parts[1]] if len(parts) > 1 else names
+      for t in targets:
+        if t != own and (ROOT / t / "__init__.py").exists():
+          graph.setdefault(own, set()).add(t)
+  return graph
+
+
+def test_packages_form_layers():
+  """No import cycle between packages (lazy imports count): the layers of
+  docs/architecture.md, with data at the bottom and reports / cli on top."""
+  graph = _package_graph()
+  state, order = {}, []
+
+  def visit(p, path):
+    if state.get(p) == "done":
+      return
+    assert state.get(p) != "open", "import cycle between packages: " + " -> ".join(path + [p])
+    state[p] = "open"
+    for q in sorted(graph.get(p, ())):
+      visit(q, path + [p])
+    state[p] = "done"
+    order.append(p)
+  for p in sorted(graph):
+    visit(p, [])
+  assert not graph.get("data", set()) - set(), f"data imports {graph.get('data')}"
+  for low in ("promp", "sim", "schedule"):
+    assert not graph.get(low, set()) - {"data"}, f"{low} imports {graph[low]}"
+  for pkg, deps in graph.items():
+    if pkg not in ("cli",):
+      assert "cli" not in deps, pkg

@@ -530,7 +530,7 @@ def test_config_table_covers_every_field_and_defaults_are_the_shipped_default():
   # the other commands' run configs (jaxpick-promp's promp.json, ...) are checked by
   # tests/test_run_configs.py, the d-PMP's and the outcome scorer's by their own loaders; every other shipped config is a
   # training config
-  from jaxpick.promp import image_train
+  from jaxpick.dpmp import image_train
   from jaxpick.train import load_outcome_config
   others = {getattr(importlib.import_module(f"jaxpick.cli.{m}"), "CONFIG", None)
             for m in COMMANDS.values()}

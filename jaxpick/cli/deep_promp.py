@@ -8,7 +8,7 @@ nearest demonstrated ProMP and the per-DoF variant.
 For each held-out cluster, the d-PMP (``--config``) and its per-DoF variant are trained on the
 other four clusters' renders (checkpoints in ``<out>/folds``, resumed when present), the
 3-D-goal MLP on their goals, and all are scored on the held-out targets
-(``jaxpick.promp.image_eval``: KL, RMSE, end-point error, validated sample fractions). Writes
+(``jaxpick.dpmp.image_eval``: KL, RMSE, end-point error, validated sample fractions). Writes
 ``<out>/report.json``, ``<out>/loco.png`` and ``<out>/fan.png``, and prints the table.
 """
 
@@ -46,7 +46,7 @@ def parser():
 def _figures_only(a, cfg, data, out):
   import json
 
-  from jaxpick.promp import image_eval, image_train
+  from jaxpick.dpmp import image_eval, image_train
   from jaxpick.reports import deep_promp as rep_mod
   path = out / "report.json"
   if not path.is_file():
@@ -70,7 +70,7 @@ def run(argv=None) -> dict:
   a = parser().parse_args(argv)
   import jax
 
-  from jaxpick.promp import image_dataset, image_eval, image_train
+  from jaxpick.dpmp import image_dataset, image_eval, image_train
   from jaxpick.reports import deep_promp as rep_mod
   cfg = image_train.load_config(a.config, a.overrides)
   data = image_dataset.load_dataset(a.data)

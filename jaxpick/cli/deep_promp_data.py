@@ -5,7 +5,7 @@
 
 renders RGB + depth (256 x 144, offscreen MuJoCo: set MUJOCO_GL=egl) of the five simulated
 clusters from ``--views`` pipeline view poses each and writes ``<out>/views.npz`` (format:
-``jaxpick.promp.image_dataset``; load with ``jaxpick.promp.image_dataset.load_dataset``).
+``jaxpick.dpmp.image_dataset``; load with ``jaxpick.dpmp.image_dataset.load_dataset``).
 Demonstrations: ``--demos``, else ``runs/demos/demos.npz`` if it exists, else
 ``jaxpick.sim.make_demos(key 0)``.
 """
@@ -42,7 +42,7 @@ def load_demos_or_default(path):
 
 def run(argv=None) -> dict:
   a = parser().parse_args(argv)
-  from jaxpick.promp import image_dataset
+  from jaxpick.dpmp import image_dataset
   t0 = time.perf_counter()
   demos, where = load_demos_or_default(a.demos)
   print(f"demonstrations: {where} ({len(demos['q'])})", flush=True)

@@ -4,7 +4,7 @@
       [--data runs/deep_promp_data/views.npz] [--workdir runs/deep_promp_train]
 
 Config: a JSON file (``configs/deep_promp.json`` by default, ``deep_promp_tiny.json`` for a
-smoke run) with ``--set key=value`` overrides (fields: ``jaxpick.promp.image_train.
+smoke run) with ``--set key=value`` overrides (fields: ``jaxpick.dpmp.image_train.
 DeepProMPConfig``). The resolved config is written to ``<workdir>/config.json``; Orbax
 checkpoints ``latest`` and ``best`` go to ``<workdir>/checkpoints``; a work directory with a
 ``latest`` checkpoint is resumed (with the same config). ``<workdir>/metrics.json`` holds the
@@ -35,7 +35,7 @@ def parser():
 
 def run(argv=None) -> dict:
   a = parser().parse_args(argv)
-  from jaxpick.promp import image_dataset, image_train
+  from jaxpick.dpmp import image_dataset, image_train
   cfg = image_train.load_config(a.config, a.overrides)
   data_path = a.data or cfg.dataset or DEFAULT_DATA
   data = image_dataset.load_dataset(data_path)

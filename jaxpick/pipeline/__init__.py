@@ -39,10 +39,9 @@ from jaxpick.pipeline._latency import (PickPlan, make_gat_ranker, make_sequentia
                                        plan_first_pick)
 from jaxpick.pipeline._outcomes import TRAIN_SEEDS as OUTCOME_TRAIN_SEEDS
 from jaxpick.pipeline._outcomes import VALIDATION_SEEDS as OUTCOME_VALIDATION_SEEDS
-from jaxpick.pipeline._outcomes import (OutcomeConfig, candidate_value, generate_outcomes,
-                                        harvest_plants, label_plant, load_outcomes,
-                                        merge_plant_runs, nearest_scheduler,
-                                        scene_from_dict)
+from jaxpick.data.outcomes import candidate_value, load_outcomes, scene_from_dict
+from jaxpick.pipeline._outcomes import (OutcomeConfig, generate_outcomes, harvest_plants,
+                                        label_plant, merge_plant_runs, nearest_scheduler)
 from jaxpick.pipeline._observe import Observation, observe, view_configuration
 from jaxpick.pipeline._reach import (DEFAULT_STANDOFF, DEFAULT_STEPS, ProMPLibrary, ReachPlan,
                                      fit_library, library_from_distributions, plan_reach,

@@ -50,11 +50,11 @@ import numpy as np
 
 from jaxpick import sim
 from jaxpick.data import Scene, read_json_lines, to_jsonable
+from jaxpick.data.outcomes import RECORD_VERSION, candidate_value, scene_to_dict
 from jaxpick.pipeline._benchmark import BenchmarkConfig, _target, plan_pick
 from jaxpick.pipeline._observe import observe, view_configuration
 from jaxpick.pipeline._reach import ProMPLibrary
 
-RECORD_VERSION = 1
 TRAIN_SEEDS = 10_000
 """First training plant seed (the benchmark's held-out plants are seeds 0..99)."""
 VALIDATION_SEEDS = 20_000
@@ -89,38 +89,6 @@ class OutcomeConfig:
     if self.backend not in ("mujoco", "mjx"):
       raise ValueError(f"OutcomeConfig: backend must be 'mujoco' or 'mjx', got "
                        f"{self.backend!r}")
-
-
-def _scene_dict(scene: Scene) -> dict:
-  return {"width": int(scene.width), "height": int(scene.height),
-          "boxes": np.round(np.asarray(scene.boxes, np.float64), 3).tolist(),
-          "ripe": np.asarray(scene.ripe, bool).astype(int).tolist(),
-          "occlusion": np.asarray(scene.occlusion, np.int64).tolist(),
-          "depth": np.round(np.asarray(scene.depth, np.float64), 5).tolist()}
-
-
-def scene_from_dict(d: dict, name: str = "outcome") -> Scene:
-  """The :class:`jaxpick.data.Scene` of a step record's ``scene`` (``order`` all 0)."""
-  n = len(d["boxes"])
-  return Scene(file_name=name, width=int(d["width"]), height=int(d["height"]),
-               boxes=np.asarray(d["boxes"], np.float64).reshape(n, 4),
-               ripe=np.asarray(d["ripe"], bool), occlusion=np.asarray(d["occlusion"], np.int64),
-               order=np.zeros(n, np.int64), depth=np.asarray(d["depth"], np.float64))
-
-
-HARM_WEIGHT = 1.0
-"""Value of one other ripe berry damaged or lost, in clean picks (one berry is one berry)."""
-DISTURBANCE_WEIGHT = 10.0
-"""Value of a metre of summed displacement of the other berries, in clean picks: the
-oracle's exchange rate (``ReachOutcome.disturbance``: 10 per damaged berry, 100 per metre)."""
-
-
-def candidate_value(label: dict, harm_weight: float = HARM_WEIGHT,
-                    disturbance_weight: float = DISTURBANCE_WEIGHT) -> float:
-  """The label value the generator's greedy policy maximises:
-  ``clean - harm_weight * ripe_harmed - disturbance_weight * disturbance``."""
-  return (float(label["clean"]) - harm_weight * float(label["ripe_harmed"])
-          - disturbance_weight * float(label["disturbance"]))
 
 
 def _rollout_key(root: jax.Array, step: int, berry: int, sample: int) -> jax.Array:
@@ -224,7 +192,7 @@ def label_plant(plant_sim: sim.PlantSim, library: ProMPLibrary, *, key: jax.Arra
     tried[berry] = True
     if (ci, 0) in new_states:
       state = new_states[(ci, 0)]
-    steps.append({"t": t, "scene": _scene_dict(obs.scene),
+    steps.append({"t": t, "scene": scene_to_dict(obs.scene),
                   "berry_index": obs.berry_index.astype(int).tolist(), "candidates": cands,
                   "chosen": int(dets[ci]), "chosen_by": how})
   metrics = {"yield": int((state.picked & ~state.damaged & ripe).sum()),
@@ -309,26 +277,6 @@ def generate_outcomes(out_dir, plants: Sequence[int], *, library: ProMPLibrary,
                  f"{rec['rollouts']} roll-outs, yield {rec['metrics']['yield']}, {wall:.1f} s "
                  f"({len(done) + n_new}/{len(done) + len(todo)} in shard {shard[0]}/{shard[1]})")
   return path
-
-
-def load_outcomes(out_dir) -> list[dict]:
-  """Every plant record of ``<out>/outcomes_*.jsonl`` (sorted by plant; a torn last line
-  is skipped, duplicates keep the first).
-
-  Raises:
-    ValueError: no outcome file, a record of another version, or a line that is not JSON.
-  """
-  files = sorted(pathlib.Path(out_dir).glob("outcomes_*.jsonl"))
-  if not files:
-    raise ValueError(f"load_outcomes: no outcomes_*.jsonl in {out_dir}")
-  recs = {}
-  for path in files:
-    for i, _, rec in read_json_lines(path)[0]:
-      if rec.get("version") != RECORD_VERSION:
-        raise ValueError(f"{path}: line {i}: record version {rec.get('version')}, "
-                         f"expected {RECORD_VERSION}")
-      recs.setdefault(int(rec["plant"]), rec)
-  return [recs[p] for p in sorted(recs)]
 
 
 def harvest_plants(out_dir, plants: Sequence[int], schedulers: dict, *, library: ProMPLibrary,

@@ -1,5 +1,5 @@
 """Figures, tables and the JSON report of the d-PMP leave-one-cluster-out evaluation
-(:func:`jaxpick.promp.image_eval.evaluate_loco`)."""
+(:func:`jaxpick.dpmp.image_eval.evaluate_loco`)."""
 
 from __future__ import annotations
 
@@ -19,7 +19,7 @@ COLOURS = {"image": "tab:red", "image_per_dof": "tab:orange", "goal_mlp": "tab:b
 def plot_loco(result: dict, summary: dict, path) -> pathlib.Path:
   """Validation curves of the image model per fold, and per-cluster held-out KL and RMSE
   (mean +- SE over the cluster's targets) of every method."""
-  from jaxpick.promp.image_eval import METHODS
+  from jaxpick.dpmp.image_eval import METHODS
   plt = _plots.plt()
   rows = result["rows"]
   clusters = sorted({r["cluster"] for r in rows})
@@ -79,7 +79,7 @@ def plot_fan(figure: dict, path) -> pathlib.Path:
 
 def format_table(summary: dict) -> str:
   """Mean +- SE over held-out targets of every method and metric, and the per-cluster wins."""
-  from jaxpick.promp.image_eval import METHODS, METRICS
+  from jaxpick.dpmp.image_eval import METHODS, METRICS
   units = {"kl": ("KL", 1.0, ".1f"), "rmse": ("RMSE mrad", 1e3, ".1f"),
            "end_error": ("end mm", 1e3, ".1f"), "valid_uncond": ("valid uncond", 1.0, ".3f"),
            "valid_cond": ("valid cond", 1.0, ".3f")}
@@ -119,7 +119,7 @@ def write_report(path, report: dict) -> pathlib.Path:
 def markdown_tables(summary: dict) -> str:
   """Markdown: mean +- SE over held-out targets per method, and the per-cluster means of KL
   and RMSE (the best per cluster in bold)."""
-  from jaxpick.promp.image_eval import METHODS
+  from jaxpick.dpmp.image_eval import METHODS
   ov = summary["overall"]
   head = ("| method | held-out KL (sum, 25 phases) | RMSE to the demos (mrad) | end-point error "
           "(mm) | valid samples, unconditioned | valid samples, goal-conditioned |")

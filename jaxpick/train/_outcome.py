@@ -251,7 +251,7 @@ def outcome_graphs(records: Sequence[dict], config: OutcomeTrainConfig, *,
   Returns:
     ``(graphs, steps)``: per graph its step record plus ``"plant"``.
   """
-  from jaxpick.pipeline import scene_from_dict
+  from jaxpick.data.outcomes import scene_from_dict
   scenes, extra, steps = [], [], []
   for rec in records:
     for st in rec["steps"]:
@@ -411,7 +411,7 @@ def label_metrics(config: OutcomeTrainConfig, params, records: Sequence[dict]) -
   the fraction of steps where the model picks a best candidate; clean-probability error.
   Means with standard errors over steps."""
   from jaxpick import schedule
-  from jaxpick.pipeline import candidate_value, scene_from_dict
+  from jaxpick.data.outcomes import candidate_value, scene_from_dict
   graphs, steps = outcome_graphs(records, config)
   preds = predict_outcomes(config, params, graphs)
   vals = {"model": [], "min_max": [], "random": [], "best": []}
@@ -485,7 +485,7 @@ def train_outcome_run(config: OutcomeTrainConfig, data_dir, workdir, *,
   Raises:
     ValueError: no labels, or validation labels that share a plant with the training ones.
   """
-  from jaxpick.pipeline import load_outcomes
+  from jaxpick.data.outcomes import load_outcomes
   workdir = pathlib.Path(workdir)
   records = []
   for d in str(data_dir).split(os.pathsep):

@@ -9,6 +9,7 @@ import pytest
 
 from jaxpick import pipeline, sim
 from jaxpick.data import Scene
+from jaxpick.data.outcomes import scene_to_dict
 from jaxpick.pipeline import _outcomes
 
 
@@ -23,7 +24,7 @@ def _scene(n=4, seed=0):
 
 def test_scene_record_round_trip():
   s = _scene(6)
-  d = json.loads(json.dumps(_outcomes._scene_dict(s)))
+  d = json.loads(json.dumps(scene_to_dict(s)))
   r = pipeline.scene_from_dict(d)
   np.testing.assert_allclose(r.boxes, s.boxes)
   np.testing.assert_array_equal(r.ripe, s.ripe)
@@ -36,7 +37,7 @@ def _fake_label(calls):
   def label(plant_sim, library, *, key, cfg):
     del library, key, cfg
     calls.append(plant_sim)
-    return {"steps": [{"t": 0, "scene": _outcomes._scene_dict(_scene()), "berry_index": [0],
+    return {"steps": [{"t": 0, "scene": scene_to_dict(_scene()), "berry_index": [0],
                        "candidates": [], "chosen": 0, "chosen_by": "greedy"}],
             "metrics": {"yield": 1}, "labels": 0, "rollouts": 0, "physics_steps": 0}
   return label
@@ -98,7 +99,7 @@ def test_label_matches_direct_execution(library):
   scene3d = sim.plant_scene(ps, state)
   q_view = pipeline.view_configuration(scene3d.berries[ps.plant.ripe])
   obs = pipeline.observe(scene3d, present=state.present, ripe=ps.plant.ripe, q_view=q_view)
-  assert step["scene"] == _outcomes._scene_dict(obs.scene)
+  assert step["scene"] == scene_to_dict(obs.scene)
   checked = 0
   for c in step["candidates"]:
     for k in range(cfg.num_samples):

@@ -8,7 +8,7 @@ import pytest
 
 from jaxpick import pipeline
 from jaxpick.data import Scene
-from jaxpick.pipeline import _outcomes
+from jaxpick.data.outcomes import scene_to_dict
 from jaxpick.train import (CONFIG_DIR, ConfigError, OutcomeTrainConfig, load_outcome_config,
                            outcome_config_from_dict, outcome_graphs, outcome_scheduler,
                            restore_outcome, scene_values, train_outcome, train_outcome_run)
@@ -42,7 +42,7 @@ def _records(n_plants=12, seed=0):
                 "ripe_harmed": float(s.depth[d] > 0.4), "disturbance": 0.01 * float(d != near),
                 "picked": 1.0, "target_damaged": 0.0, "others_damaged": 0.0,
                 "others_lost": 0.0, "feasible": 1.0, "samples": []} for d in dets]
-      steps.append({"t": t, "scene": _outcomes._scene_dict(s), "berry_index": list(range(s.n)),
+      steps.append({"t": t, "scene": scene_to_dict(s), "berry_index": list(range(s.n)),
                     "candidates": cands, "chosen": int(near), "chosen_by": "greedy"})
     recs.append({"version": 1, "plant": 10_000 + p, "steps": steps, "metrics": {},
                  "labels": 0, "rollouts": 0, "physics_steps": 0, "wall_seconds": 0.0})

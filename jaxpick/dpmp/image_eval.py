@@ -4,7 +4,7 @@ draws and writes it.
 
 For each held-out cluster c (of :data:`jaxpick.sim.N_CLUSTERS`), trained on the other four:
 
-- ``image``: the d-PMP (:mod:`jaxpick.promp.image_model`, joint-coupled covariance);
+- ``image``: the d-PMP (:mod:`jaxpick.dpmp.image_model`, joint-coupled covariance);
 - ``image_per_dof``: the same with a block-diagonal (per-DoF) covariance;
 - ``goal_mlp``: :class:`jaxpick.promp.deep.DeepProMP` on the 3-D pre-grasp goal;
 - ``nearest``: the ProMP of the training target whose demonstrated goal is nearest (what
@@ -40,12 +40,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxpick.promp._basis import basis_matrix_np
-from jaxpick.promp._distributions import WeightDistribution, sample_trajectories
-from jaxpick.promp._kl import trajectory_kl
-from jaxpick.promp._regression import resample_to_phase
+from jaxpick.promp import (WeightDistribution, basis_matrix_np, resample_to_phase,
+                           sample_trajectories, trajectory_kl)
 from jaxpick.promp.deep import DeepProMP, fit_deep_promp
-from jaxpick.promp.image_train import (DeepProMPConfig, ImageFit, PreparedData, predict,
+from jaxpick.dpmp.image_train import (DeepProMPConfig, ImageFit, PreparedData, predict,
                                        prepare, split_samples, train)
 
 METHODS = ("image", "image_per_dof", "goal_mlp", "nearest")

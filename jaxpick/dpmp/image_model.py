@@ -42,8 +42,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxpick.promp._basis import DEFAULT_NUM_BASIS
-from jaxpick.promp._distributions import WeightDistribution, block_mask
+from jaxpick.promp import DEFAULT_NUM_BASIS, WeightDistribution, block_mask
 from jaxpick.promp.deep import DeepProMP
 
 GEOMETRY = ("points", "rays", "none")

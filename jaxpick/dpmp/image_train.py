@@ -1,4 +1,4 @@
-"""Training the d-PMP (:mod:`jaxpick.promp.image_model`): config, optax loop, Orbax checkpoints.
+"""Training the d-PMP (:mod:`jaxpick.dpmp.image_model`): config, optax loop, Orbax checkpoints.
 
 The loss of a minibatch of (view, target) samples is the mean over samples of
 ``sum_t KL(target_t || predicted_t) / T`` (:func:`jaxpick.promp.trajectory_kl`): the analytic
@@ -33,11 +33,9 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from jaxpick.promp._basis import basis_matrix_np
-from jaxpick.promp._distributions import WeightDistribution
-from jaxpick.promp._kl import DEFAULT_OBS_NOISE, trajectory_kl
+from jaxpick.promp import DEFAULT_OBS_NOISE, WeightDistribution, basis_matrix_np, trajectory_kl
 from jaxpick.promp.deep import step_marginals
-from jaxpick.promp.image_model import (GEOMETRY, ImageDeepProMP, box_masks, to_distribution,
+from jaxpick.dpmp.image_model import (GEOMETRY, ImageDeepProMP, box_masks, to_distribution,
                                        view_inputs)
 
 DEFAULT_CONFIG = "deep_promp.json"
@@ -168,7 +166,7 @@ class PreparedData:
   """A data set turned into network inputs (host NumPy, float32).
 
   Attributes:
-    inputs: (V, H, W, C) per-view inputs (:func:`jaxpick.promp.image_model.view_inputs`).
+    inputs: (V, H, W, C) per-view inputs (:func:`jaxpick.dpmp.image_model.view_inputs`).
     sample_view, sample_target: (N,) int32; box: (N, 4) float32.
     marg_mean, marg_cov: (G, T, 7), (G, T, 7, 7) the targets' per-step marginals (float32,
       computed in float64).
@@ -327,7 +325,7 @@ def train(cfg: DeepProMPConfig, data: dict, workdir: str | os.PathLike | None = 
 
   Args:
     cfg: the config.
-    data: the image demonstration set (:func:`jaxpick.promp.image_dataset.load_dataset`).
+    data: the image demonstration set (:func:`jaxpick.dpmp.image_dataset.load_dataset`).
     workdir: where ``config.json`` and the checkpoints go (None: in memory only).
     prep: :func:`prepare` of ``data`` with this config's geometry/phases (to share it
       between runs).
@@ -444,7 +442,7 @@ def patch_embeddings(fit: ImageFit, inputs: np.ndarray, boxes: np.ndarray) -> np
 
   Args:
     fit: a trained d-PMP.
-    inputs: (H, W, C) the view's :func:`jaxpick.promp.image_model.view_inputs` (with
+    inputs: (H, W, C) the view's :func:`jaxpick.dpmp.image_model.view_inputs` (with
       ``fit.config.geometry``).
     boxes: (n, 4) COCO boxes of the berries (e.g. ``jaxpick.pipeline.observe(...).scene.boxes``
       at the same camera).

@@ -11,7 +11,7 @@ import pytest
 
 from jaxpick import promp
 from jaxpick.data import DatasetError
-from jaxpick.promp import image_dataset, image_model, image_train
+from jaxpick.dpmp import image_dataset, image_model, image_train
 
 H, W = 16, 24
 
