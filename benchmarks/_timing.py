@@ -14,3 +14,15 @@ def best_of(fn, repeat: int, *, warmup: bool = False) -> float:
     fn()
     ts.append(time.perf_counter() - t)
   return min(ts)
+
+
+def write_report(rep: dict, out) -> None:
+  """Writes a benchmark's JSON report to ``out`` (parent folders created) and says so; nothing
+  without ``out``."""
+  import json
+  import pathlib
+  if not out:
+    return
+  pathlib.Path(out).parent.mkdir(parents=True, exist_ok=True)
+  pathlib.Path(out).write_text(json.dumps(rep, indent=1))
+  print(f"wrote {out}")

@@ -22,15 +22,15 @@ forces, and the pick outcomes from ``jaxpick.sim.reach_outcome``).
 from __future__ import annotations
 
 import argparse
-import json
 import os
-import pathlib
 import platform
 import time
 
 
 import jax
 import numpy as np
+
+from _timing import write_report
 
 from jaxpick import pipeline, sim
 
@@ -128,10 +128,7 @@ def main(argv=None):
           f"max |q_MJX - q_C| {rep['max_abs_q_arm']:.2e} rad, berries "
           f"{rep['max_berry_final_m']:.2e} m, picked outcome agreement "
           f"{rep['picked_agreement']:.3f}", flush=True)
-  if a.out:
-    pathlib.Path(a.out).parent.mkdir(parents=True, exist_ok=True)
-    pathlib.Path(a.out).write_text(json.dumps(rep, indent=1))
-    print(f"wrote {a.out}")
+  write_report(rep, a.out)
   return rep
 
 

@@ -20,14 +20,14 @@ steps/s, compile time apart, and the agreement of the two backends' labels.
 from __future__ import annotations
 
 import argparse
-import json
 import os
-import pathlib
 import platform
 import time
 
 import jax
 import numpy as np
+
+from _timing import write_report
 
 from bench_oracle import candidate_batch
 from jaxpick import pipeline, sim
@@ -98,10 +98,7 @@ def main(argv=None):
   rep["harm_label_agreement"] = float(np.mean((res["mjx"][:, 1:] == res["mujoco"][:, 1:]).all(1)))
   print(f"MJX / C labels/s {rep['mjx_over_c_labels_per_s']:.2f}; clean-label agreement "
         f"{rep['clean_label_agreement']:.3f}, harm {rep['harm_label_agreement']:.3f}", flush=True)
-  if a.out:
-    pathlib.Path(a.out).parent.mkdir(parents=True, exist_ok=True)
-    pathlib.Path(a.out).write_text(json.dumps(rep, indent=1))
-    print(f"wrote {a.out}")
+  write_report(rep, a.out)
   return rep
 
 
