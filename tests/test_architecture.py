@@ -1,8 +1,8 @@
 """Architecture rules that a reviewer would check by hand: enforced by parsing the imports.
 
 - Private stays private: ``jaxpick.<pkg>._mod`` (or a ``_name`` from any module of ``<pkg>``)
-  is imported only inside ``<pkg>``. The top-level helpers ``jaxpick._paths`` and
-  ``jaxpick._progress`` belong to the whole library.
+  is imported only inside ``<pkg>``. The top-level helpers ``jaxpick._paths``,
+  ``jaxpick._progress`` and ``jaxpick._config`` belong to the whole library.
 - Reports sit on top: only ``jaxpick.reports`` imports matplotlib, and nothing below the
   command layer (``jaxpick.cli``) imports ``jaxpick.reports``.
 - Scripts stay thin: no ``sys.path`` edits.
@@ -38,7 +38,7 @@ def test_no_private_module_import_crosses_a_package_boundary():
       parts = module.split(".")
       if parts[0] != "jaxpick" or len(parts) < 2 or parts[1] == own:
         continue
-      if parts[1] in ("_paths", "_progress"):
+      if parts[1] in ("_paths", "_progress", "_config"):
         continue
       private_module = any(p.startswith("_") and not p.startswith("__") for p in parts[1:])
       private_name = any(n.startswith("_") and not n.startswith("__") for n in names)

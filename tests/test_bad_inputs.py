@@ -521,7 +521,7 @@ def test_config_table_covers_every_field_and_defaults_are_the_shipped_default():
   import dataclasses
 
   from jaxpick.train import TrainConfig, load_config
-  from jaxpick.train._config import CONFIG_DIR, FIELDS
+  from jaxpick.train import CONFIG_DIR, FIELDS
   import importlib
 
   from jaxpick.cli import COMMANDS

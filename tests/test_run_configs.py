@@ -75,3 +75,16 @@ def test_the_command_writes_its_resolved_config(tmp_path, capsys):
   saved = json.loads((tmp_path / "config.json").read_text())
   assert saved["values"]["per_target"] == 2 and saved["values"]["t_max"] == 160
   assert (tmp_path / "demos.npz").is_file()
+
+
+def test_the_config_machinery_keeps_the_commands_light_to_import():
+  """--help and bad-flag errors come before JAX is imported: the run configs live in the
+  light jaxpick._config, not in jaxpick.train."""
+  import subprocess
+  import sys
+  code = ("import sys, jaxpick.cli.promp, jaxpick.cli.demos, jaxpick.cli.harvest, "
+          "jaxpick.cli._runconfig; print(sorted(m for m in ('jax', 'flax', 'optax') "
+          "if m in sys.modules))")
+  out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       timeout=120, check=True).stdout.strip()
+  assert out == "[]"

@@ -20,7 +20,7 @@ import pathlib
 from collections.abc import Callable, Sequence
 from typing import Any
 
-from jaxpick.train import ConfigError, parse_override, read_config_file
+from jaxpick._config import ConfigError, parse_override, read_config_file
 
 _NOT_CONFIG = {"help", "debug", "config", "set"}
 

@@ -1,7 +1,8 @@
 """Training the GAT scheduler: optax steps, early stopping, Orbax checkpoints, reports."""
 
 from jaxpick.train._checkpoint import CheckpointError, RunCheckpoints, read_config
-from jaxpick.train._config import (CONFIG_DIR, FIELDS, ConfigError, FieldSpec, TrainConfig,
+from jaxpick._config import CONFIG_DIR
+from jaxpick.train._config import (FIELDS, ConfigError, FieldSpec, TrainConfig,
                                    config_from_dict, load_config, parse_override,
                                    read_config_file)
 from jaxpick.train._evaluate import baseline_metrics, ranks_from_scores, scheduler_metrics

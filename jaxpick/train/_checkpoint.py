@@ -153,7 +153,7 @@ def read_config(checkpoint_dir: str | os.PathLike) -> dict[str, Any]:
   Raises:
     CheckpointError: no or unreadable config.json.
   """
-  from jaxpick.train._config import read_config_file
+  from jaxpick._config import read_config_file
   p = pathlib.Path(checkpoint_dir)
   for c in (p / "config.json", p / "checkpoints" / "config.json", p.parent / "config.json"):
     if c.exists():

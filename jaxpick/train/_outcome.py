@@ -48,7 +48,7 @@ from jaxpick.graphs import (DEFAULT_STEP_FEATURES, rank01, StepConfig, budget_fo
                             teacher_states)
 from jaxpick.models import GATHyperparams, LossConfig, OutcomeGAT, hparams_of, loss_fn
 from jaxpick.train._checkpoint import RunCheckpoints, read_config
-from jaxpick.train._config import ConfigError, parse_override, read_config_file
+from jaxpick._config import ConfigError, parse_override, read_config_file
 from jaxpick.train._sequential import train_members
 from jaxpick.train._steps import create_optimizer
 
