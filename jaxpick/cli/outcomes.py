@@ -67,6 +67,10 @@ def run(argv=None):
     from jaxpick.train import load_outcome_config, train_outcome_run
     cfg = load_outcome_config(a.config, a.set)
     rep = train_outcome_run(cfg, a.data, a.workdir, progress=print)
+    if "validation" in rep:
+      from jaxpick.reports.outcomes import plot_label_values
+      print("plot:", plot_label_values(rep["validation"],
+                                       pathlib.Path(a.workdir) / "validation_values.png"))
     print(json.dumps({k: v for k, v in rep.items() if k not in ("loss_curve",)}, indent=1))
     return rep
   from jaxpick.train import outcome_human_agreement

@@ -49,6 +49,79 @@ def gap_test(per_plant: dict, run: str = "outcome/pick_one", base: str = "min_ma
   return out
 
 
+SELECTION_RULE = "largest mean validation yield; ties: fewer ripe damaged, then name"
+
+
+def select_candidate(per_plant: dict, names: Sequence[str], *, base: str = "min_max/pick_one"
+                     ) -> dict:
+  """The selection rule of the outcome protocol (``benchmarks/outcome_protocol.py``), fixed
+  before any test plant is harvested: over the validation plants that every candidate run
+  ``outcome:<name>/pick_one`` and ``base`` share, the candidate of the largest mean yield,
+  ties broken by fewer ripe berries damaged, then by name.
+
+  Returns:
+    ``{"rule", "chosen", "validation_plants", "validation": {run: {"yield", "ripe_damaged",
+    "lost": mean_ci, "diff_vs_min_max": mean_ci of the paired yield difference}}}``.
+
+  Raises:
+    ValueError: a candidate or the baseline has no runs, or no plant is shared by all.
+  """
+  from jaxpick.pipeline import summarize
+  runs = [f"outcome:{n}/pick_one" for n in names]
+  missing = [r for r in runs + [base] if r not in per_plant]
+  if not names or missing:
+    raise ValueError(f"select_candidate: no validation harvests of {missing or 'any candidate'}")
+  common = sorted(set.intersection(*(set(per_plant[r]) for r in runs + [base])))
+  if not common:
+    raise ValueError("select_candidate: no validation plant was harvested by every candidate")
+  summ = summarize({r: {p: v[p] for p in common} for r, v in per_plant.items()
+                    if set(common) <= set(v)})
+  chosen = min(names, key=lambda n: (-summ[f"outcome:{n}/pick_one"]["yield"]["mean"],
+                                     summ[f"outcome:{n}/pick_one"]["ripe_damaged"]["mean"], n))
+  return {"rule": SELECTION_RULE, "chosen": chosen, "validation_plants": common,
+          "validation": {r: {**{m: summ[r][m] for m in ("yield", "ripe_damaged", "lost")},
+                             "diff_vs_min_max": summ[r].get("diff_vs_min_max", {}).get("yield")}
+                         for r in summ}}
+
+
+def protocol_report(selected: dict, per_test: dict) -> tuple[dict, str]:
+  """The protocol's report: the validation table and choice (``selected``, from
+  :func:`select_candidate` plus ``"run"``), and per subset of the test plants (all; 0..99,
+  the benchmark's standard plants; 100 and up) the summary and :func:`gap_test`.
+
+  Returns:
+    ``(report dict, Markdown)``.
+  """
+  from jaxpick.pipeline import summarize
+  rep = {"selected": selected}
+  md = []
+  for name, keep in (("all", lambda p: True), ("plants_0_99", lambda p: p < 100),
+                     ("plants_100_up", lambda p: p >= 100)):
+    sub = {r: {p: m for p, m in v.items() if keep(p)} for r, v in per_test.items()}
+    if not all(sub.values()):
+      continue
+    summ = summarize(sub)
+    test = gap_test(sub) if {"outcome/pick_one", "min_max/pick_one", "oracle"} <= set(sub) \
+        else None
+    rep[name] = {"summary": summ, "gap_test": test}
+    md += [f"### Test plants: {name} ({summ[next(iter(summ))]['n']} plants)", "",
+           format_table(summ, test), ""]
+  vp = selected["validation_plants"]
+
+  def ci(c):
+    return f"{c['mean']:+.3f} [{c['lo']:+.3f}, {c['hi']:+.3f}]"
+  head = [f"## Selection on validation plants {vp[0]}..{vp[-1]} ({len(vp)} plants)", "",
+          f"Rule: {selected['rule']}. Chosen: **{selected['chosen']}** "
+          f"(`{selected.get('run', '')}`).", "",
+          "| run | yield | ripe damaged | yield - min-max |", "|---|---|---|---|"]
+  for r, v in sorted(selected["validation"].items()):
+    d = v.get("diff_vs_min_max")
+    head.append(f"| {r} | {v['yield']['mean']:.3f} [{v['yield']['lo']:.3f}, "
+                f"{v['yield']['hi']:.3f}] | {v['ripe_damaged']['mean']:.3f} | "
+                f"{ci(d) if d else 'baseline'} |")
+  return rep, "\n".join(head + [""] + md)
+
+
 def format_table(summary: dict, test: dict | None) -> str:
   """Markdown: per run yield, ripe damaged, unripe damaged, lost (mean [95 % CI] per plant),
   and the paired yield difference against min-max Pick-One."""
@@ -120,11 +193,13 @@ def plot_label_values(metrics: dict, path) -> str:
   import matplotlib
   matplotlib.use("Agg")
   import matplotlib.pyplot as plt
-  names = ["random", "min_max", "model", "best"]
+  names = [n for n in ("random", "min_max", "nearest", "model", "best")
+           if np.isfinite(metrics.get(f"value_{n}", [np.nan])[0])]
   m = [metrics[f"value_{n}"][0] for n in names]
   se = [metrics[f"value_{n}"][1] for n in names]
   fig, ax = plt.subplots(figsize=(5, 3))
-  ax.bar(names, m, yerr=se, color=["0.6", "tab:blue", "tab:red", "tab:purple"], capsize=4)
+  ax.bar(names, m, yerr=se, color=[{"random": "0.6", "min_max": "tab:blue", "nearest": "tab:green",
+                                     "model": "tab:red", "best": "tab:purple"}[n] for n in names], capsize=4)
   ax.set_ylabel("label value of the choice")
   ax.set_title(f"validation plants, {metrics['steps']} steps with a choice (mean +- SE)",
                fontsize=8)

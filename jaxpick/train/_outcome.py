@@ -64,13 +64,21 @@ class OutcomeTrainConfig(GATHyperparams):
   Attributes:
     step_features, edge_features, unripe_nodes: the step graph (:class:`StepConfig`).
     depth: add the four depth features.
+    depth_edges: add the sender's depth minus the receiver's (dm) to every edge, so that
+      attention can tell the berries in front of a candidate (on the arm's side) from those
+      behind it.
     hidden, heads, num_layers, dropout, attention_dropout, v2, self_loops,
       use_edge_features: the :class:`jaxpick.models.OutcomeGAT` (inherited from
       :class:`jaxpick.models.GATHyperparams`, with its defaults; the head fields do not apply).
     learning_rate, weight_decay, warmup_steps, grad_clip, epochs, batch_size, budget_slack:
       optimisation (AdamW, warmup-cosine).
     members, seed: ensemble members (seeds ``seed + m``).
-    loss_clean, loss_harm, loss_disturbance: loss weights.
+    loss_clean, loss_harm, loss_disturbance: loss weights of the per-candidate regressions.
+    loss_choice: weight of the listwise choice loss (0: off): per step, the cross-entropy
+      between ``softmax(v_label / choice_temperature)`` and ``softmax(v_model /
+      choice_temperature)`` over its candidates, ``v`` the decoding value. It trains the
+      decision the scheduler makes (which candidate is best) rather than each label alone.
+    choice_temperature: the softmax temperature of that loss (value units).
     harm_weight, disturbance_weight: the decoding value's weights.
     pretrain_epochs: epochs on the human orders (real train split) before the outcome
       epochs (0: none).
@@ -81,6 +89,7 @@ class OutcomeTrainConfig(GATHyperparams):
   edge_features: tuple = ("dist", "offset")
   unripe_nodes: bool = True
   depth: bool = True
+  depth_edges: bool = False
   learning_rate: float = 3e-3
   weight_decay: float = 1e-4
   warmup_steps: int = 20
@@ -93,6 +102,8 @@ class OutcomeTrainConfig(GATHyperparams):
   loss_clean: float = 1.0
   loss_harm: float = 1.0
   loss_disturbance: float = 1.0
+  loss_choice: float = 0.0
+  choice_temperature: float = 0.1
   harm_weight: float = 1.0
   disturbance_weight: float = 10.0
   pretrain_epochs: int = 0
@@ -104,6 +115,11 @@ class OutcomeTrainConfig(GATHyperparams):
     for name in ("hidden", "heads", "epochs", "batch_size", "members"):
       if getattr(self, name) < 1:
         raise ConfigError(f"OutcomeTrainConfig: {name} must be >= 1, got {getattr(self, name)}")
+    if self.choice_temperature <= 0:
+      raise ConfigError("OutcomeTrainConfig: choice_temperature must be > 0, got "
+                        f"{self.choice_temperature}")
+    if min(self.loss_clean, self.loss_harm, self.loss_disturbance, self.loss_choice) < 0:
+      raise ConfigError("OutcomeTrainConfig: loss weights must be >= 0")
     for name in ("num_layers", "pretrain_epochs", "warmup_steps"):
       if getattr(self, name) < 0:
         raise ConfigError(f"OutcomeTrainConfig: {name} must be >= 0, got {getattr(self, name)}")
@@ -201,11 +217,23 @@ def _batched_features(config: StepConfig, use_depth: bool):
   return jax.jit(jax.vmap(one))
 
 
+def outcome_edge_features(boxes, size, depth, senders, receivers, *, config: StepConfig,
+                          depth_edges: bool = False):
+  """``(E, D)`` edge features: the step graph's (:func:`jaxpick.graphs.edge_features`), plus
+  with ``depth_edges`` the sender's depth minus the receiver's in decimetres."""
+  e = edge_features(boxes, size, senders, receivers, config=config)
+  if not depth_edges:
+    return e
+  d = jnp.asarray(depth, jnp.float32) * jnp.float32(10.0)
+  return jnp.concatenate([e, (d[senders] - d[receivers])[:, None]], 1)
+
+
 @functools.lru_cache(maxsize=None)
-def _batched_edges(config: StepConfig):
-  def one(boxes, size):
+def _batched_edges(config: StepConfig, depth_edges: bool):
+  def one(boxes, size, depth):
     s, r = dense_edges(boxes.shape[0])
-    return edge_features(boxes, size, s, r, config=config)
+    return outcome_edge_features(boxes, size, depth, s, r, config=config,
+                                 depth_edges=depth_edges)
   return jax.jit(jax.vmap(one))
 
 
@@ -224,7 +252,7 @@ def _compact_graphs(arr, depth, config: OutcomeTrainConfig, node_extra: list[dic
   sc = config.step_config()
   x, keep, pick = (np.asarray(a) for a in _batched_features(sc, config.depth)(
       arr.boxes, arr.ripe, arr.occlusion, arr.mask, arr.size, depth))
-  edges = np.asarray(_batched_edges(sc)(arr.boxes, arr.size))
+  edges = np.asarray(_batched_edges(sc, config.depth_edges)(arr.boxes, arr.size, depth))
   n = arr.boxes.shape[1]
   s_all, r_all = dense_edges(n)
   graphs = []
@@ -305,18 +333,50 @@ def human_graphs(scenes: Sequence[Scene], config: OutcomeTrainConfig) -> list[jr
 # ----------------------------------------------------------------------------- losses
 
 @functools.lru_cache(maxsize=None)
-def outcome_loss(w_clean: float, w_harm: float, w_dist: float) -> Callable:
-  """``(out (N, 3), graph) -> scalar``: the masked mean over labelled nodes of
-  ``w_clean BCE(s0, clean) + w_harm (s1 - harm)^2 + w_dist (s2 - disturb)^2`` (cached, so
-  the jitted epoch sees one function per weight setting)."""
+def outcome_loss(w_clean: float, w_harm: float, w_dist: float, w_choice: float = 0.0,
+                 temperature: float = 0.1, harm_weight: float = 1.0,
+                 disturbance_weight: float = 10.0) -> Callable:
+  """``(out (N, 3), graph) -> scalar`` (cached, so the jitted epoch sees one function per
+  setting):
+
+  - the masked mean over labelled nodes of ``w_clean BCE(s0, clean) + w_harm (s1 - harm)^2
+    + w_dist (s2 - disturb)^2``;
+  - plus ``w_choice`` times the mean over graphs with at least two labelled nodes of the
+    listwise cross-entropy ``-sum_i p_i log q_i``, with ``p = softmax(v_label / T)`` and
+    ``q = softmax(v_model / T)`` over the graph's labelled nodes. ``v`` is the decoding value
+    (``clean - harm_weight harm - disturbance_weight disturbance``; the model's with
+    ``sigmoid(s0)``), ``T = temperature``.
+  """
   def loss(out, graph):
+    f32 = jnp.float32
     m = graph.nodes["labelled"] & jraph.get_node_padding_mask(graph)
     bce = optax.sigmoid_binary_cross_entropy(out[:, 0], graph.nodes["clean"])
-    per = (jnp.float32(w_clean) * bce
-           + jnp.float32(w_harm) * (out[:, 1] - graph.nodes["harm"]) ** 2
-           + jnp.float32(w_dist) * (out[:, 2] - graph.nodes["disturb"]) ** 2)
-    return jnp.sum(jnp.where(m, per, jnp.float32(0))) / jnp.maximum(m.sum(), 1).astype(jnp.float32)
+    per = (f32(w_clean) * bce
+           + f32(w_harm) * (out[:, 1] - graph.nodes["harm"]) ** 2
+           + f32(w_dist) * (out[:, 2] - graph.nodes["disturb"]) ** 2)
+    total = jnp.sum(jnp.where(m, per, f32(0))) / jnp.maximum(m.sum(), 1).astype(f32)
+    if not w_choice:
+      return total
+    n_graph = graph.n_node.shape[0]
+    seg = jnp.repeat(jnp.arange(n_graph), graph.n_node, total_repeat_length=m.shape[0])
+    dw = f32(disturbance_weight / 10.0)      # the disturbance channels are in decimetres
+    v_lab = graph.nodes["clean"] - f32(harm_weight) * graph.nodes["harm"] \
+        - dw * graph.nodes["disturb"]
+    v_mod = jax.nn.sigmoid(out[:, 0]) - f32(harm_weight) * out[:, 1] - dw * out[:, 2]
+    neg = f32(-1e9)
+    p = jraph.segment_softmax(jnp.where(m, v_lab / f32(temperature), neg), seg, n_graph)
+    logq = _segment_log_softmax(jnp.where(m, v_mod / f32(temperature), neg), seg, n_graph)
+    ce = jax.ops.segment_sum(jnp.where(m, -p * logq, f32(0)), seg, n_graph)
+    many = jax.ops.segment_sum(m.astype(jnp.int32), seg, n_graph) >= 2
+    choice = jnp.sum(jnp.where(many, ce, f32(0))) / jnp.maximum(many.sum(), 1).astype(f32)
+    return total + f32(w_choice) * choice
   return loss
+
+
+def _segment_log_softmax(logits, seg, n):
+  mx = jax.ops.segment_max(logits, seg, n)
+  z = logits - jax.lax.stop_gradient(mx)[seg]
+  return z - jnp.log(jax.ops.segment_sum(jnp.exp(z), seg, n))[seg]
 
 
 def _pick_loss(out, graph):
@@ -364,7 +424,9 @@ def train_outcome(config: OutcomeTrainConfig, graphs: Sequence[jraph.GraphsTuple
                              epochs=config.epochs, batch_size=config.batch_size, budget=budget,
                              shuffle_seed=config.seed,
                              loss=outcome_loss(config.loss_clean, config.loss_harm,
-                                               config.loss_disturbance),
+                                               config.loss_disturbance, config.loss_choice,
+                                               config.choice_temperature, config.harm_weight,
+                                               config.disturbance_weight),
                              progress=report("outcome", config.epochs), init_params=init)
   hist["loss"] = np.nanmean(lo, 1).tolist()
   return params, hist
@@ -407,14 +469,15 @@ def node_values(config: OutcomeTrainConfig, pred: np.ndarray) -> np.ndarray:
 def label_metrics(config: OutcomeTrainConfig, params, records: Sequence[dict]) -> dict:
   """Label-level figures on outcome records (validation plants), over the steps with at
   least two candidates: the label value of the model's choice, of min-max's choice (on the
-  same observed scene), of a uniformly random choice (expected) and of the best candidate;
+  same observed scene), of the depth rule's (the nearest candidate), of a uniformly random
+  choice (expected) and of the best candidate;
   the fraction of steps where the model picks a best candidate; clean-probability error.
   Means with standard errors over steps."""
   from jaxpick import schedule
   from jaxpick.data.outcomes import candidate_value, scene_from_dict
   graphs, steps = outcome_graphs(records, config)
   preds = predict_outcomes(config, params, graphs)
-  vals = {"model": [], "min_max": [], "random": [], "best": []}
+  vals = {"model": [], "min_max": [], "nearest": [], "random": [], "best": []}
   hit, mae = [], []
   for st, p in zip(steps, preds):
     cands = st["candidates"]
@@ -435,6 +498,10 @@ def label_metrics(config: OutcomeTrainConfig, params, records: Sequence[dict]) -
     best = max(v_true.values())
     vals["model"].append(v_true[choice])
     vals["min_max"].append(v_true.get(mm, np.nan))
+    if scene.depth is not None:   # the depth rule (pipeline.nearest_scheduler) on the candidates
+      b = np.asarray(scene.boxes)
+      near = min(dets, key=lambda d: (float(scene.depth[d]), b[d, 0], b[d, 1]))
+      vals["nearest"].append(v_true[near])
     vals["random"].append(float(np.mean(list(v_true.values()))))
     vals["best"].append(best)
     hit.append(v_true[choice] >= best - 1e-9)
@@ -546,7 +613,7 @@ def _dense_graph(boxes, ripe, occ, mask, size, depth, *, config: OutcomeTrainCon
   x, keep, pick = outcome_features(boxes, ripe, occ, mask, size, depth, config=sc,
                                    use_depth=config.depth)
   s, r = dense_edges(n)
-  e = edge_features(boxes, size, s, r, config=sc)
+  e = outcome_edge_features(boxes, size, depth, s, r, config=sc, depth_edges=config.depth_edges)
   pad = lambda a, v: jnp.concatenate([a, jnp.full((1,) + a.shape[1:], v, a.dtype)])
   nodes = {"x": pad(x, 0), "mask": pad(keep, False), "pickable": pad(pick, False)}
   g = jraph.GraphsTuple(nodes=nodes, edges={"e": e, "mask": keep[s] & keep[r]},

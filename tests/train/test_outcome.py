@@ -66,8 +66,9 @@ def test_graph_targets_sit_on_candidates():
     assert g.nodes["x"].shape[1] == TINY.step_config().num_features + _outcome.DEPTH_FEATURES
 
 
-def test_scorer_invariant_to_node_order_and_padding():
-  cfg = TINY
+@pytest.mark.parametrize("depth_edges", [False, True])
+def test_scorer_invariant_to_node_order_and_padding(depth_edges):
+  cfg = dataclasses.replace(TINY, depth_edges=depth_edges)
   target = _outcome._target(cfg)
   params = target["params"]
   rng = np.random.default_rng(1)
@@ -82,6 +83,42 @@ def test_scorer_invariant_to_node_order_and_padding():
     np.testing.assert_allclose(scene_values(cfg, params, sp, max_nodes=8), v[perm], rtol=1e-5,
                                atol=1e-6)
   assert np.all(np.isneginf(v[~s.ripe])) and np.all(np.isfinite(v[s.ripe]))
+
+
+def test_choice_loss_against_numpy_and_padding():
+  """The listwise choice term equals a direct per-step computation, ignores unlabelled and
+  padding nodes, and is 0-weighted away exactly."""
+  import jax
+  import jax.numpy as jnp
+  from jaxpick.graphs import budget_for, pad_batch
+  recs = _records(3, seed=4)
+  graphs, steps = outcome_graphs(recs, TINY)
+  batch = jax.tree.map(jnp.asarray, pad_batch(graphs, budget_for(graphs, len(graphs))))
+  rng = np.random.default_rng(0)
+  out = jnp.asarray(rng.normal(size=(batch.nodes["x"].shape[0], 3)), jnp.float32)
+  base = float(_outcome.outcome_loss(1.0, 1.0, 1.0)(out, batch))
+  both = float(_outcome.outcome_loss(1.0, 1.0, 1.0, 2.0, 0.1, 1.0, 10.0)(out, batch))
+  o, start, ces = np.asarray(out, np.float64), 0, []
+  for g in graphs:
+    k = int(g.n_node[0])
+    lab = np.asarray(g.nodes["labelled"])
+    og = o[start:start + k][lab]
+    start += k
+    if lab.sum() < 2:
+      continue
+    v_lab = (np.asarray(g.nodes["clean"])[lab] - np.asarray(g.nodes["harm"])[lab]
+             - np.asarray(g.nodes["disturb"])[lab])
+    v_mod = 1 / (1 + np.exp(-og[:, 0])) - og[:, 1] - og[:, 2]
+    p = np.exp(v_lab / 0.1 - (v_lab / 0.1).max())
+    p /= p.sum()
+    z = v_mod / 0.1
+    logq = z - z.max() - np.log(np.exp(z - z.max()).sum())
+    ces.append(-(p * logq).sum())
+  assert ces
+  np.testing.assert_allclose(both - base, 2.0 * np.mean(ces), rtol=2e-4)
+  assert float(_outcome.outcome_loss(1.0, 1.0, 1.0, 0.0, 0.1, 1.0, 10.0)(out, batch)) == base
+  g = jax.grad(lambda y: _outcome.outcome_loss(0.0, 0.0, 0.0, 1.0)(y, batch))(out)
+  assert np.isfinite(np.asarray(g)).all()
 
 
 @pytest.mark.slow
@@ -150,3 +187,39 @@ def test_gap_test_against_direct_computation():
   assert t["passes"] == bool(lo > 0)
   assert pipeline.mean_ci(out - mm)["mean"] == pytest.approx(t["gain"]["mean"])
 
+
+
+def _metrics(y, d=0):
+  keys = ("unripe_damaged", "lost", "attempts", "sim_seconds", "wall_seconds")
+  return {**{m: 0.0 for m in keys}, "yield": int(y), "ripe_damaged": int(d)}
+
+
+def test_selection_rule_and_protocol_report():
+  """The protocol's selection: largest mean yield over the plants every candidate shares,
+  ties by ripe damage then name; a missing candidate is an error; the report splits the test
+  plants at 100."""
+  from jaxpick.reports.outcomes import protocol_report, select_candidate
+  plants = range(20_000, 20_006)
+  per = {"min_max/pick_one": {p: _metrics(2) for p in plants},
+         "outcome:a/pick_one": {p: _metrics(3, 1) for p in plants},
+         "outcome:b/pick_one": {p: _metrics(3, 0) for p in plants},
+         "outcome:c/pick_one": {p: _metrics(4) for p in plants[:3]}}
+  per["outcome:c/pick_one"].update({p: _metrics(0) for p in plants[3:5]})   # one plant short
+  sel = select_candidate(per, ["a", "b", "c"])
+  assert sel["validation_plants"] == list(plants[:5])
+  # c: (4 * 3 + 0 * 2) / 5 = 2.4 < 3; a and b tie on yield, b damages less
+  assert sel["chosen"] == "b"
+  assert sel["validation"]["outcome:c/pick_one"]["yield"]["mean"] == pytest.approx(2.4)
+  assert select_candidate(per, ["a"])["chosen"] == "a"
+  per2 = {**per, "outcome:b/pick_one": {p: _metrics(3, 1) for p in plants}}
+  assert select_candidate(per2, ["b", "a"])["chosen"] == "a"    # full tie: by name
+  with pytest.raises(ValueError, match="outcome:z"):
+    select_candidate(per, ["a", "z"])
+  test = {r: {p: _metrics(y + (p % 3 == 0)) for p in range(0, 200, 7)}
+          for r, y in (("min_max/pick_one", 1), ("outcome/pick_one", 2), ("oracle", 3))}
+  rep, md = protocol_report({**sel, "run": "runs/b"}, test)
+  assert rep["all"]["gap_test"]["plants"] == len(range(0, 200, 7))
+  assert rep["plants_0_99"]["gap_test"]["plants"] == len(range(0, 100, 7))
+  assert rep["plants_100_up"]["gap_test"]["plants"] == len(range(105, 200, 7))
+  assert rep["all"]["gap_test"]["gain"]["mean"] == pytest.approx(1.0)
+  assert "Chosen: **b**" in md and "plants_100_up" in md

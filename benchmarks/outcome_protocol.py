@@ -1,0 +1,153 @@
+"""The outcome scheduler's selection-then-test protocol (issue 17, ``docs/outcomes.md``).
+
+Three phases, each a separate invocation so that many processes can share one phase
+(``--shard I N``) and the selection sees only finished validation plants:
+
+  python benchmarks/outcome_protocol.py validate --out DIR --candidates NAME=RUN ... \
+      [--plants 100] [--shard I N]
+  python benchmarks/outcome_protocol.py select --out DIR
+  python benchmarks/outcome_protocol.py test --out DIR [--plants 300] [--shard I N]
+  python benchmarks/outcome_protocol.py report --out DIR
+
+- ``validate`` harvests the validation plants (seeds ``OUTCOME_VALIDATION_SEEDS + i``, disjoint
+  from the training labels and from the benchmark) with min-max, the depth rule and every
+  candidate outcome run, Pick-One, into ``DIR/validation/runs_<I>of<N>.jsonl``.
+- ``select`` applies the rule fixed here, before any test plant is harvested: the candidate
+  with the largest mean yield on the validation plants, ties broken by fewer ripe berries
+  damaged, then by name. It writes ``DIR/selected.json`` (the rule, every candidate's
+  validation figures and the choice).
+- ``test`` harvests benchmark plants ``0 .. plants-1`` with min-max, the depth rule, the
+  oracle and the *selected* run only (named ``outcome``), into ``DIR/test/``; it refuses to
+  run without ``selected.json``.
+- ``report`` writes ``DIR/report.json`` and ``DIR/table.md``: the validation table, the
+  selection, and the gap test (``jaxpick.reports.outcomes.gap_test``) on all test plants and
+  on the subsets 0..99 (the benchmark's standard plants, seen by earlier models) and
+  100.. (plants no model was ever run on before this protocol).
+
+Plant ``p`` uses the benchmark's key ``fold_in(key(seed), p)`` in every run (common random
+numbers), so all differences are paired per plant.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+import sys
+import time
+
+
+def _library(demos):
+  from jaxpick import pipeline
+  from jaxpick.sim import load_or_make_demos
+  d, where = load_or_make_demos(demos)
+  return pipeline.fit_library(d), where
+
+
+def _fixed(fn):
+  return lambda p: fn
+
+
+def _heuristics():
+  from jaxpick import pipeline
+  return {"min_max": _fixed(pipeline.heuristic_scheduler("min_max")),
+          "nearest": _fixed(pipeline.nearest_scheduler())}
+
+
+def _parse_candidates(items):
+  out = {}
+  for it in items:
+    name, sep, run = it.partition("=")
+    if not sep or not name or not run:
+      raise SystemExit(f"--candidates: expected NAME=RUN_DIR, got {it!r}")
+    if not pathlib.Path(run, "config.json").is_file():
+      raise SystemExit(f"--candidates {it}: {run} is not a trained outcome run "
+                       "(no config.json)")
+    out[name] = run
+  return out
+
+
+def validate(a):
+  from jaxpick import pipeline
+  from jaxpick.train import outcome_scheduler
+  cands = _parse_candidates(a.candidates)
+  out = pathlib.Path(a.out)
+  out.mkdir(parents=True, exist_ok=True)
+  (out / "candidates.json").write_text(json.dumps(cands, indent=1))
+  library, where = _library(a.demos)
+  fns = _heuristics()
+  for name, run in cands.items():
+    fns[f"outcome:{name}"] = _fixed(outcome_scheduler(run))
+  plants = range(pipeline.OUTCOME_VALIDATION_SEEDS, pipeline.OUTCOME_VALIDATION_SEEDS + a.plants)
+  pipeline.harvest_plants(out / "validation", plants, fns, library=library, oracle=False,
+                          seed=a.seed, shard=tuple(a.shard),
+                          progress=lambda s: print(s, flush=True))
+
+
+def select(a):
+  from jaxpick.pipeline import merge_plant_runs
+  from jaxpick.reports.outcomes import select_candidate
+  out = pathlib.Path(a.out)
+  cands = json.loads((out / "candidates.json").read_text())
+  try:
+    rep = select_candidate(merge_plant_runs(out / "validation"), list(cands))
+  except ValueError as e:
+    raise SystemExit(f"select: {out / 'validation'}: {e}") from None
+  rep["run"] = cands[rep["chosen"]]
+  rep["time"] = time.strftime("%Y-%m-%d %H:%M:%S")
+  (out / "selected.json").write_text(json.dumps(rep, indent=1))
+  print(f"selected {rep['chosen']} ({rep['run']}) on {len(rep['validation_plants'])} "
+        "validation plants")
+  for r, v in sorted(rep["validation"].items()):
+    print(f"  {r}: yield {v['yield']['mean']:.3f}, ripe damaged {v['ripe_damaged']['mean']:.3f}")
+
+
+def test(a):
+  from jaxpick import pipeline
+  from jaxpick.train import outcome_scheduler
+  out = pathlib.Path(a.out)
+  sel = out / "selected.json"
+  if not sel.is_file():
+    raise SystemExit(f"test: {sel} is missing; run 'select' first (the test plants are "
+                     "harvested only with the selected model)")
+  run = json.loads(sel.read_text())["run"]
+  library, where = _library(a.demos)
+  fns = {"outcome": _fixed(outcome_scheduler(run)), **_heuristics()}
+  pipeline.harvest_plants(out / "test", range(a.plants), fns, library=library, oracle=True,
+                          seed=a.seed, shard=tuple(a.shard),
+                          progress=lambda s: print(s, flush=True))
+
+
+def report(a):
+  from jaxpick.pipeline import merge_plant_runs
+  from jaxpick.reports.outcomes import protocol_report
+  out = pathlib.Path(a.out)
+  rep, md = protocol_report(json.loads((out / "selected.json").read_text()),
+                            merge_plant_runs(out / "test"))
+  (out / "report.json").write_text(json.dumps(rep, indent=1))
+  (out / "table.md").write_text(md + "\n")
+  print(md)
+
+
+def main(argv=None):
+  ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+  sub = ap.add_subparsers(dest="cmd", required=True)
+  for name, plants in (("validate", 100), ("select", None), ("test", 300), ("report", None)):
+    p = sub.add_parser(name)
+    p.add_argument("--out", required=True)
+    if plants is not None:
+      p.add_argument("--plants", type=int, default=plants)
+      p.add_argument("--shard", type=int, nargs=2, default=[0, 1], metavar=("I", "N"))
+      p.add_argument("--demos", default=None)
+      p.add_argument("--seed", type=int, default=0)
+    if name == "validate":
+      p.add_argument("--candidates", nargs="+", required=True, metavar="NAME=RUN")
+  a = ap.parse_args(argv)
+  if getattr(a, "shard", None) is not None and not 0 <= a.shard[0] < a.shard[1]:
+    ap.error(f"--shard: expected I N with 0 <= I < N, got {a.shard}")
+  {"validate": validate, "select": select, "test": test, "report": report}[a.cmd](a)
+  return 0
+
+
+if __name__ == "__main__":
+  sys.exit(main())
