@@ -78,12 +78,16 @@ def test_the_command_writes_its_resolved_config(tmp_path, capsys):
 
 
 def test_the_config_machinery_keeps_the_commands_light_to_import():
-  """--help and bad-flag errors come before JAX is imported: the run configs live in the
-  light jaxpick._config, not in jaxpick.train."""
+  """--help and bad-flag errors come before JAX is imported, for every command: the run
+  configs live in the light jaxpick._config, not in jaxpick.train, and the commands import
+  JAX and MuJoCo only when they run."""
   import subprocess
   import sys
-  code = ("import sys, jaxpick.cli.promp, jaxpick.cli.demos, jaxpick.cli.harvest, "
-          "jaxpick.cli._runconfig; print(sorted(m for m in ('jax', 'flax', 'optax') "
+  import pkgutil
+  import jaxpick.cli
+  mods = ", ".join(f"jaxpick.cli.{m.name}" for m in pkgutil.iter_modules(jaxpick.cli.__path__))
+  assert "jaxpick.cli.validate" in mods and "jaxpick.cli.outcomes" in mods
+  code = (f"import sys, {mods}; print(sorted(m for m in ('jax', 'flax', 'optax', 'mujoco') "
           "if m in sys.modules))")
   out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                        timeout=120, check=True).stdout.strip()

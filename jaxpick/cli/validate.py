@@ -19,11 +19,8 @@ import json
 import pathlib
 import time
 
-import jax
-import jax.numpy as jnp
 import numpy as np
 
-from jaxpick import data_root, sim
 from jaxpick.cli._common import command, make_parser, nonnegative_float, positive_float
 
 N_STEPS = 100   # the lab files' phase grid (docs/promp.md)
@@ -45,6 +42,8 @@ def read_means(folder: pathlib.Path):
 
 def resample(q: np.ndarray, t: int) -> np.ndarray:
   """(F, S, 7) -> (F, t, 7) by linear interpolation on the phase (float64)."""
+  import jax
+  import jax.numpy as jnp
   from jaxpick.promp import resample_to_phase
   with jax.enable_x64(True):
     q64 = jnp.asarray(np.asarray(q, np.float64))
@@ -52,9 +51,11 @@ def resample(q: np.ndarray, t: int) -> np.ndarray:
     return np.asarray(jax.vmap(resample_to_phase, in_axes=(0, 0, None))(q64, n, t))
 
 
-def summarize(res: sim.ValidationResult, names, thr: sim.Thresholds) -> dict:
+def summarize(res, names, thr) -> dict:
+  """Per-file failure reasons and peak ratios of a :class:`jaxpick.sim.ValidationResult`
+  under :class:`jaxpick.sim.Thresholds` ``thr``."""
   r = res.as_numpy()
-  lim = sim
+  from jaxpick import sim as lim
   reasons = {
       "reach": r["final_distance"] > thr.reach_tol,
       "collision": r["collision"],
@@ -86,15 +87,20 @@ def parser():
                   help="durations (s) to resample the ProMP means to")
   ap.add_argument("--backend", default="auto", choices=["auto", "mjx", "mujoco"],
                   help="simulation backend (auto: MJX on an accelerator, else MuJoCo C)")
-  ap.add_argument("--joint-limit-tol", type=nonnegative_float, default=sim.Thresholds().joint_limit_tol,
-                  help="allowed excursion beyond a joint limit, rad")
+  ap.add_argument("--joint-limit-tol", type=nonnegative_float, default=None,
+                  help="allowed excursion beyond a joint limit, rad (default: "
+                       "jaxpick.sim.Thresholds's, 1e-3)")
   ap.add_argument("--out", default=None, help="JSON summary")
   return ap
 
 
 def run(argv=None) -> dict:
   args = parser().parse_args(argv)
-  thr = sim.Thresholds(joint_limit_tol=args.joint_limit_tol)
+  import jax
+  import jax.numpy as jnp
+  from jaxpick import data_root, sim
+  thr = sim.Thresholds() if args.joint_limit_tol is None else \
+      sim.Thresholds(joint_limit_tol=args.joint_limit_tol)
   out = {"thresholds": dataclasses.asdict(thr),
          "backend": sim.resolve_backend(args.backend), "device": str(jax.devices()[0])}
   t0 = time.perf_counter()
