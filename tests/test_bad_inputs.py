@@ -849,3 +849,24 @@ def test_demonstration_file(tmp_path, content, needle):
   with pytest.raises(DatasetError) as e:
     load_demos(p)
   _one_line(e, str(p), needle)
+
+
+def test_resumable_json_lines_drop_a_torn_tail_and_refuse_a_corrupt_middle(tmp_path):
+  """The writer/reader pair every resumable job uses (outcome labels, benchmark plants): a
+  torn last line is dropped and cut off the file, so the next append starts a line of its
+  own; a bad line elsewhere is an error naming the file and the line."""
+  from jaxpick.data import DatasetError, append_json_line, done_records, read_json_lines
+  path = tmp_path / "runs.jsonl"
+  assert done_records(path) == set()
+  for p in (3, 5):
+    append_json_line(path, {"plant": p, "x": np.float32(0.5), "a": np.arange(2)})
+  with open(path, "a") as f:
+    f.write('{"plant": 7, "x"')                    # a writer killed mid-line
+  assert done_records(path) == {3, 5}
+  append_json_line(path, {"plant": 7})
+  rows, torn = read_json_lines(path)
+  assert not torn and [r["plant"] for _, _, r in rows] == [3, 5, 7]
+  assert rows[0][2]["a"] == [0, 1] and rows[0][2]["x"] == 0.5
+  path.write_text(path.read_text().replace('{"plant": 5', '{"plant": 5,,', 1))
+  with pytest.raises(DatasetError, match=r"runs\.jsonl: line 2"):
+    done_records(path)

@@ -15,8 +15,8 @@ Public API::
 """
 
 from jaxpick.data import synthetic
-from jaxpick.data._checks import (DatasetWarning, read_json, read_json_lines, read_npz,
-                                  to_jsonable)
+from jaxpick.data._checks import (DatasetWarning, append_json_line, done_records, read_json,
+                                  read_json_lines, read_npz, to_jsonable)
 from jaxpick.data.batch import PaddedScenes, pad_scenes, unpad_ranks
 from jaxpick.data.coco import (
     MATCH_CENTRE_PX, MATCH_IOU, SHUFFLE_SEED, load_coco, load_unripe, same_berry, save_coco,
@@ -32,7 +32,8 @@ from jaxpick.data.scene import (
 from jaxpick.data.via import load_via, scenes_to_via
 
 __all__ = [
-    "Scene", "DatasetError", "DatasetWarning", "read_json", "read_json_lines", "read_npz", "to_jsonable", "OCCLUSION_NAMES", "OCCLUDED", "OCCLUDING",
+    "Scene", "DatasetError", "DatasetWarning", "read_json", "read_json_lines", "append_json_line",
+    "done_records", "read_npz", "to_jsonable", "OCCLUSION_NAMES", "OCCLUDED", "OCCLUDING",
     "OCCLUDED_OCCLUDING", "NEITHER", "UNKNOWN_OCCLUSION",
     "load_coco", "save_coco", "load_unripe", "same_berry", "scene_permutation", "SHUFFLE_SEED",
     "MATCH_IOU", "MATCH_CENTRE_PX",

@@ -62,6 +62,29 @@ def read_json_lines(path) -> tuple[list[tuple[int, str, object]], bool]:
   return rows, torn
 
 
+def append_json_line(path, record) -> None:
+  """Appends ``record`` as one JSON line to ``path``, flushed and fsynced: a reader sees whole
+  lines only (a writer killed mid-line leaves a torn last line, which
+  :func:`read_json_lines` drops)."""
+  with open(path, "a", encoding="utf-8") as f:
+    f.write(json.dumps(to_jsonable(record)) + "\n")
+    f.flush()
+    os.fsync(f.fileno())
+
+
+def done_records(path, key: str = "plant") -> set:
+  """The ``key`` values of the complete records of a JSON-lines file that a resumable job
+  appends to (empty if there is no file). A torn last line is cut off the file, so the next
+  append starts on a line of its own."""
+  path = pathlib.Path(path)
+  if not path.exists():
+    return set()
+  rows, torn = read_json_lines(path)
+  if torn:
+    path.write_text("".join(raw + "\n" for _, raw, _ in rows), encoding="utf-8")
+  return {rec[key] for _, _, rec in rows}
+
+
 def read_npz(path, *, missing: str) -> dict:
   """All arrays of an ``.npz`` file as a dict.
 

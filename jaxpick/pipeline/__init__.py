@@ -13,7 +13,7 @@ Public API (see ``docs/pipeline.md``):
   :class:`PickRecord`, :func:`compare_modes`, schedulers :func:`heuristic_scheduler` and
   :func:`gat_scheduler`
 - the physical harvest benchmark (plants that move, bruise and lose berries;
-  ``docs/pipeline.md``): :func:`harvest_physical` (Pick-One, Pick-All, ``"oracle"``) /
+  ``docs/pipeline.md``): :func:`harvest_physical` (Pick-One, Pick-All, ``"oracle"``; :func:`harvest_plant`: every run of one plant, its benchmark line) /
   :class:`PhysHarvest`, :class:`PickAttempt`, :class:`BenchmarkConfig`, :func:`plan_pick`,
   :func:`random_scheduler`, statistics :func:`summarize`, :func:`mean_ci`,
   :func:`paired_difference`, :data:`BENCHMARK_METRICS`; files and plots in
@@ -30,7 +30,7 @@ Public API (see ``docs/pipeline.md``):
 
 from jaxpick.pipeline._benchmark import METRICS as BENCHMARK_METRICS
 from jaxpick.pipeline._benchmark import (BenchmarkConfig, PhysHarvest, PickAttempt,
-                                         harvest_physical, mean_ci, paired_difference, plan_pick,
+                                         harvest_physical, harvest_plant, mean_ci, paired_difference, plan_pick,
                                          random_scheduler, summarize)
 from jaxpick.pipeline._harvest import (MODES, HarvestResult, PickRecord, Scheduler,
                                        compare_modes, gat_scheduler, harvest,
@@ -53,6 +53,7 @@ __all__ = [
     "DEFAULT_STANDOFF", "DEFAULT_STEPS", "ProMPLibrary", "ReachPlan", "fit_library",
     "plan_reach", "pregrasp_goal", "library_from_distributions",
     "BENCHMARK_METRICS", "BenchmarkConfig", "PhysHarvest", "PickAttempt", "harvest_physical",
+    "harvest_plant",
     "mean_ci", "paired_difference", "plan_pick", "random_scheduler", "summarize",
     "PickPlan", "make_gat_ranker", "make_sequential_ranker", "plan_first_pick",
     "OUTCOME_TRAIN_SEEDS", "OUTCOME_VALIDATION_SEEDS", "OutcomeConfig", "candidate_value",

@@ -237,6 +237,33 @@ def harvest_physical(plant_sim: sim.PlantSim, library: ProMPLibrary, scheduler, 
                      trajectories=np.array(trajs).reshape(-1, cfg.total_steps, 7))
 
 
+def harvest_plant(plant_sim: sim.PlantSim, library: ProMPLibrary, runs: dict, *,
+                  key: jax.Array, cfg: BenchmarkConfig = BenchmarkConfig()) -> dict:
+  """Harvests one plant once per run, all with the same key (common random numbers), and
+  returns the benchmark's plant line without its ``"plant"``: ``{"n_ripe", "n_unripe", "runs": {run:
+  metrics}, "picks": {run: [[berry, None | [picked, target_damaged, target_force,
+  max_other_force, newly_damaged, newly_lost, displacement of the others (m)]]]},
+  "seconds"}``.
+
+  Args:
+    runs: ``{run name: (scheduler or "oracle", mode)}``, in the order to run them.
+  """
+  t0 = time.perf_counter()
+  metrics, picks = {}, {}
+  for run, (fn, mode) in runs.items():
+    h = harvest_physical(plant_sim, library, fn, key=key, mode=mode, cfg=cfg)
+    metrics[run] = h.metrics
+    picks[run] = [[a.berry, None if a.outcome is None else
+                   [int(a.outcome.picked), int(a.outcome.target_damaged),
+                    round(a.outcome.target_force, 3), round(a.outcome.max_other_force, 3),
+                    len(a.outcome.newly_damaged), len(a.outcome.newly_lost),
+                    round(float(np.delete(a.outcome.displacement, a.outcome.target).sum()), 4)]]
+                  for a in h.attempts]
+  ripe = plant_sim.plant.ripe
+  return {"n_ripe": int(ripe.sum()), "n_unripe": int((~ripe).sum()), "runs": metrics,
+          "picks": picks, "seconds": round(time.perf_counter() - t0, 2)}
+
+
 def _harvest_oracle(plant_sim, library, *, key, cfg: BenchmarkConfig, mjx_fn=None) -> PhysHarvest:
   t0 = time.perf_counter()
   plant = plant_sim.plant

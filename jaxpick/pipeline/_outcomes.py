@@ -40,7 +40,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
 import pathlib
 import time
 from collections.abc import Callable, Sequence
@@ -49,9 +48,9 @@ import jax
 import numpy as np
 
 from jaxpick import sim
-from jaxpick.data import Scene, read_json_lines, to_jsonable
+from jaxpick.data import Scene, append_json_line, done_records, to_jsonable
 from jaxpick.data.outcomes import RECORD_VERSION, candidate_value, scene_to_dict
-from jaxpick.pipeline._benchmark import BenchmarkConfig, _target, plan_pick
+from jaxpick.pipeline._benchmark import BenchmarkConfig, _target, harvest_plant, plan_pick
 from jaxpick.pipeline._observe import observe, view_configuration
 from jaxpick.pipeline._reach import ProMPLibrary
 
@@ -205,17 +204,6 @@ def _shard_path(out_dir, shard) -> pathlib.Path:
   return pathlib.Path(out_dir) / f"outcomes_{shard[0]}of{shard[1]}.jsonl"
 
 
-def _done_plants(path: pathlib.Path) -> set:
-  """Plants complete in a shard file; a torn last line (a killed writer) is dropped."""
-  if not path.exists():
-    return set()
-  rows, torn = read_json_lines(path)
-  if torn:   # rewrite without the torn tail, so appends stay line-aligned
-    path.write_text("".join(raw + "\n" for _, raw, _ in rows))
-  done = {int(rec["plant"]) for _, _, rec in rows}
-  return done
-
-
 def generate_outcomes(out_dir, plants: Sequence[int], *, library: ProMPLibrary,
                       cfg: OutcomeConfig = OutcomeConfig(), shard: tuple[int, int] = (0, 1),
                       seed: int = 0, plant_config: sim.PlantConfig = sim.PlantConfig(),
@@ -250,32 +238,30 @@ def generate_outcomes(out_dir, plants: Sequence[int], *, library: ProMPLibrary,
   out = pathlib.Path(out_dir)
   out.mkdir(parents=True, exist_ok=True)
   path = _shard_path(out, shard)
-  done = _done_plants(path)
+  done = done_records(path)
   root = jax.random.key(seed)
   todo = [p for p in plants[shard[0]::shard[1]] if p not in done]
   meta = {"version": RECORD_VERSION, "seed": seed, "cfg": to_jsonable(dataclasses.asdict(cfg)),
           "plant_config": to_jsonable(dataclasses.asdict(plant_config))}
   (out / f"meta_{shard[0]}of{shard[1]}.json").write_text(json.dumps(meta, indent=1))
   n_new = 0
-  with open(path, "a") as f:
-    for p in todo:
-      if (max_plants is not None and n_new >= max_plants) or \
-          (deadline is not None and time.time() > deadline):
-        break
-      t0 = time.perf_counter()
-      ps = sim.make_plant_sim(sim.make_plant(p, plant_config))
-      rec = label_plant(ps, library, key=jax.random.fold_in(root, p), cfg=cfg)
-      wall = time.perf_counter() - t0
-      line = {"version": RECORD_VERSION, "plant": p, "n_ripe": int(ps.plant.ripe.sum()),
-              "n_unripe": int((~ps.plant.ripe).sum()), "wall_seconds": round(wall, 3), **rec}
-      f.write(json.dumps(line) + "\n")
-      f.flush()
-      os.fsync(f.fileno())
-      n_new += 1
-      if progress is not None:
-        progress(f"plant {p}: {len(rec['steps'])} steps, {rec['labels']} labels, "
-                 f"{rec['rollouts']} roll-outs, yield {rec['metrics']['yield']}, {wall:.1f} s "
-                 f"({len(done) + n_new}/{len(done) + len(todo)} in shard {shard[0]}/{shard[1]})")
+  for p in todo:
+    if (max_plants is not None and n_new >= max_plants) or \
+        (deadline is not None and time.time() > deadline):
+      break
+    t0 = time.perf_counter()
+    ps = sim.make_plant_sim(sim.make_plant(p, plant_config))
+    rec = label_plant(ps, library, key=jax.random.fold_in(root, p), cfg=cfg)
+    wall = time.perf_counter() - t0
+    append_json_line(path, {"version": RECORD_VERSION, "plant": p,
+                            "n_ripe": int(ps.plant.ripe.sum()),
+                            "n_unripe": int((~ps.plant.ripe).sum()),
+                            "wall_seconds": round(wall, 3), **rec})
+    n_new += 1
+    if progress is not None:
+      progress(f"plant {p}: {len(rec['steps'])} steps, {rec['labels']} labels, "
+               f"{rec['rollouts']} roll-outs, yield {rec['metrics']['yield']}, {wall:.1f} s "
+               f"({len(done) + n_new}/{len(done) + len(todo)} in shard {shard[0]}/{shard[1]})")
   return path
 
 
@@ -296,36 +282,26 @@ def harvest_plants(out_dir, plants: Sequence[int], schedulers: dict, *, library:
     schedulers: ``{name: plant seed -> Scheduler}`` (a factory, so a stateful scheduler such
       as the random one starts afresh on every plant).
   """
-  from jaxpick.pipeline._benchmark import harvest_physical
   out = pathlib.Path(out_dir)
   out.mkdir(parents=True, exist_ok=True)
   path = out / f"{tag}_{shard[0]}of{shard[1]}.jsonl"
-  done = _done_plants(path)
+  done = done_records(path)
   root = jax.random.key(seed)
-  with open(path, "a") as f:
-    for p in [int(p) for p in plants][shard[0]::shard[1]]:
-      if p in done:
-        continue
-      t0 = time.perf_counter()
-      ps = sim.make_plant_sim(sim.make_plant(p, plant_config))
-      key = jax.random.fold_in(root, p)
-      runs = {}
-      for name, make in schedulers.items():
-        for mode in modes:
-          runs[f"{name}/{mode}"] = harvest_physical(ps, library, make(p), key=key, mode=mode,
-                                                    cfg=cfg).metrics
-      if oracle:
-        runs["oracle"] = harvest_physical(ps, library, "oracle", key=key, cfg=cfg).metrics
-      line = {"plant": p, "n_ripe": int(ps.plant.ripe.sum()),
-              "n_unripe": int((~ps.plant.ripe).sum()), "runs": runs,
-              "seconds": round(time.perf_counter() - t0, 2)}
-      f.write(json.dumps(line) + "\n")
-      f.flush()
-      os.fsync(f.fileno())
-      if progress is not None:
-        progress(f"plant {p}: " + ", ".join(f"{r} {m['yield']}/{m['ripe']}"
-                                            for r, m in runs.items())
-                 + f" ({line['seconds']:.1f} s)")
+  for p in [int(p) for p in plants][shard[0]::shard[1]]:
+    if p in done:
+      continue
+    ps = sim.make_plant_sim(sim.make_plant(p, plant_config))
+    runs = {f"{name}/{mode}": (make(p), mode) for name, make in schedulers.items()
+            for mode in modes}
+    if oracle:
+      runs["oracle"] = ("oracle", "pick_one")
+    line = {"plant": p, **harvest_plant(ps, library, runs, key=jax.random.fold_in(root, p),
+                                        cfg=cfg)}
+    append_json_line(path, line)
+    if progress is not None:
+      progress(f"plant {p}: " + ", ".join(f"{r} {m['yield']}/{m['ripe']}"
+                                          for r, m in line["runs"].items())
+               + f" ({line['seconds']:.1f} s)")
   return path
 
 

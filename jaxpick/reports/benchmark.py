@@ -12,17 +12,16 @@ from __future__ import annotations
 import dataclasses
 import json
 import pathlib
-import time
 from collections.abc import Sequence
 
 import jax
 import numpy as np
 
 from jaxpick import sim
-from jaxpick.data import read_json_lines, to_jsonable
+from jaxpick.data import append_json_line, done_records, read_json_lines, to_jsonable
 from jaxpick.reports import _plots
 from jaxpick.pipeline import BENCHMARK_METRICS as METRICS
-from jaxpick.pipeline import (BenchmarkConfig, fit_library, gat_scheduler, harvest_physical,
+from jaxpick.pipeline import (BenchmarkConfig, fit_library, gat_scheduler, harvest_plant,
                               heuristic_scheduler, paired_difference, random_scheduler, summarize)
 
 SCHEDULERS = ("random", "min_max", "easiness", "gat")
@@ -52,8 +51,7 @@ def run_benchmark(out_dir, *, plants: Sequence[int] = range(DEFAULT_PLANTS),
   out = pathlib.Path(out_dir)
   out.mkdir(parents=True, exist_ok=True)
   path = out / f"plants_{shard[0]}of{shard[1]}.jsonl"
-  done = {json.loads(line)["plant"] for line in path.read_text().splitlines()} \
-      if path.exists() else set()
+  done = done_records(path)
   d, where = load_or_make_demos(demos)
   library = fit_library(d)
   fns = {}
@@ -77,33 +75,17 @@ def run_benchmark(out_dir, *, plants: Sequence[int] = range(DEFAULT_PLANTS),
   for p in list(plants)[shard[0]::shard[1]]:
     if p in done:
       continue
-    t0 = time.perf_counter()
-    plant = sim.make_plant(int(p), plant_config)
-    ps = sim.make_plant_sim(plant)
-    key = jax.random.fold_in(root, int(p))
-    runs, picks = {}, {}
-    todo = [(n, m) for n in schedulers if n == "random" or n in fns for m in modes]
+    ps = sim.make_plant_sim(sim.make_plant(int(p), plant_config))
+    runs = {f"{n}/{m}": (random_scheduler(int(p)) if n == "random" else fns[n], m)
+            for n in schedulers if n == "random" or n in fns for m in modes}
     if oracle:
-      todo.append(("oracle", None))
-    for name, mode in todo:
-      fn = ("oracle" if name == "oracle" else
-            random_scheduler(int(p)) if name == "random" else fns[name])
-      h = harvest_physical(ps, library, fn, key=key, mode=mode or "pick_one", cfg=cfg)
-      run = "oracle" if name == "oracle" else f"{name}/{mode}"
-      runs[run] = h.metrics
-      picks[run] = [[a.berry, None if a.outcome is None else
-                     [int(a.outcome.picked), int(a.outcome.target_damaged),
-                      round(a.outcome.target_force, 3), round(a.outcome.max_other_force, 3),
-                      len(a.outcome.newly_damaged), len(a.outcome.newly_lost),
-                      round(float(np.delete(a.outcome.displacement, a.outcome.target).sum()),
-                            4)]] for a in h.attempts]
-    line = {"plant": int(p), "n_ripe": int(plant.ripe.sum()),
-            "n_unripe": int((~plant.ripe).sum()), "runs": runs, "picks": picks,
-            "seconds": round(time.perf_counter() - t0, 2)}
-    with path.open("a") as f:
-      f.write(json.dumps(line) + "\n")
+      runs["oracle"] = ("oracle", "pick_one")
+    line = {"plant": int(p), **harvest_plant(ps, library, runs,
+                                             key=jax.random.fold_in(root, int(p)), cfg=cfg)}
+    append_json_line(path, line)
     if verbose:
-      print(f"plant {p}: " + ", ".join(f"{r} {m['yield']}/{m['ripe']}" for r, m in runs.items())
+      print(f"plant {p}: " + ", ".join(f"{r} {m['yield']}/{m['ripe']}"
+                                       for r, m in line["runs"].items())
             + f" ({line['seconds']:.1f} s)", flush=True)
   return path
 
