@@ -18,7 +18,9 @@ Three phases, each a separate invocation so that many processes can share one ph
   validation figures and the choice).
 - ``test`` harvests benchmark plants ``0 .. plants-1`` with min-max, the depth rule, the
   oracle and the *selected* run only (named ``outcome``), into ``DIR/test/``; it refuses to
-  run without ``selected.json``.
+  run without ``selected.json``. With ``--reuse DIR ...`` (earlier runs of the same plants
+  and keys), plants whose baselines are there get only the model and min-max; ``report``
+  then checks that min-max reproduced them.
 - ``report`` writes ``DIR/report.json`` and ``DIR/table.md``: the validation table, the
   selection, and the gap test (``jaxpick.reports.outcomes.gap_test``) on all test plants and
   on the subsets 0..99 (the benchmark's standard plants, seen by earlier models) and
@@ -113,17 +115,46 @@ def test(a):
   run = json.loads(sel.read_text())["run"]
   library, where = _library(a.demos)
   fns = {"outcome": _fixed(outcome_scheduler(run)), **_heuristics()}
-  pipeline.harvest_plants(out / "test", range(a.plants), fns, library=library, oracle=True,
-                          seed=a.seed, shard=tuple(a.shard),
+  plants = list(range(a.plants))
+  reused = _reusable(a.reuse, plants)
+  if reused:   # baselines exist: harvest the model, and min-max again as a check of them
+    pipeline.harvest_plants(out / "test", reused, {k: fns[k] for k in ("outcome", "min_max")},
+                            library=library, oracle=False, seed=a.seed, shard=tuple(a.shard),
+                            tag="model", progress=lambda s: print(s, flush=True))
+  pipeline.harvest_plants(out / "test", [p for p in plants if p not in set(reused)], fns,
+                          library=library, oracle=True, seed=a.seed, shard=tuple(a.shard),
                           progress=lambda s: print(s, flush=True))
+
+
+BASELINES = ("min_max/pick_one", "nearest/pick_one", "oracle")
+
+
+def _reusable(dirs, plants) -> list:
+  """Plants whose min-max, depth-rule and oracle runs are in ``dirs`` (earlier runs of the
+  same benchmark, keys and code)."""
+  if not dirs:
+    return []
+  from jaxpick.pipeline import merge_plant_runs
+  per = merge_plant_runs(*dirs)
+  return [p for p in plants if all(p in per.get(r, {}) for r in BASELINES)]
 
 
 def report(a):
   from jaxpick.pipeline import merge_plant_runs
   from jaxpick.reports.outcomes import protocol_report
   out = pathlib.Path(a.out)
-  rep, md = protocol_report(json.loads((out / "selected.json").read_text()),
-                            merge_plant_runs(out / "test"))
+  fresh = merge_plant_runs(out / "test")
+  per = merge_plant_runs(out / "test", *a.reuse)     # this protocol's own runs first
+  rep, md = protocol_report(json.loads((out / "selected.json").read_text()), per)
+  if a.reuse:   # the reused baselines must be what this code gives: min-max was run again
+    old = merge_plant_runs(*a.reuse).get("min_max/pick_one", {})
+    new = {p: m for p, m in fresh.get("min_max/pick_one", {}).items() if p in old}
+    same = [p for p, m in new.items() if all(m[k] == old[p][k] for k in
+                                             ("yield", "ripe_damaged", "unripe_damaged", "lost"))]
+    rep["reuse"] = {"dirs": [str(d) for d in a.reuse], "min_max_rerun": len(new),
+                    "min_max_identical": len(same)}
+    md += (f"\nBaselines of {len(new)} plants were reused from {', '.join(map(str, a.reuse))}; "
+           f"min-max, run again on them, gave identical metrics on {len(same)} of {len(new)}.\n")
   (out / "report.json").write_text(json.dumps(rep, indent=1))
   (out / "table.md").write_text(md + "\n")
   print(md)
@@ -140,6 +171,11 @@ def main(argv=None):
       p.add_argument("--shard", type=int, nargs=2, default=[0, 1], metavar=("I", "N"))
       p.add_argument("--demos", default=None)
       p.add_argument("--seed", type=int, default=0)
+    if name in ("test", "report"):
+      p.add_argument("--reuse", nargs="*", default=[], metavar="DIR",
+                     help="earlier benchmark runs of the same plants and keys: plants with "
+                          "min-max, depth-rule and oracle runs there are harvested only with "
+                          "the model and min-max (a check that they reproduce)")
     if name == "validate":
       p.add_argument("--candidates", nargs="+", required=True, metavar="NAME=RUN")
   a = ap.parse_args(argv)
