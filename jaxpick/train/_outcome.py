@@ -510,6 +510,9 @@ def label_metrics(config: OutcomeTrainConfig, params, records: Sequence[dict]) -
     v = np.asarray(v, np.float64)
     out[f"value_{k}"] = _mean_se(v)
   out["value_model_minus_min_max"] = _mean_se(np.asarray(vals["model"]) - np.asarray(vals["min_max"]))
+  if len(vals["nearest"]) == len(vals["model"]):
+    out["value_model_minus_nearest"] = _mean_se(np.asarray(vals["model"])
+                                                - np.asarray(vals["nearest"]))
   out["best_choice_rate"] = _mean_se(np.asarray(hit, np.float64))
   out["clean_mae"] = _mean_se(np.asarray(mae, np.float64))
   return out
