@@ -21,7 +21,7 @@ Three phases, each a separate invocation so that many processes can share one ph
   run without ``selected.json``. With ``--reuse DIR ...`` (earlier runs of the same plants
   and keys), plants whose baselines are there get only the model and min-max; ``report``
   then checks that min-max reproduced them.
-- ``report`` writes ``DIR/report.json`` and ``DIR/table.md``: the validation table, the
+- ``report`` writes ``DIR/report.json``, ``DIR/table.md`` and ``DIR/gains.png``: the validation table, the
   selection, and the gap test (``jaxpick.reports.outcomes.gap_test``) on all test plants and
   on the subsets 0..99 (the benchmark's standard plants, seen by earlier models) and
   100.. (plants no model was ever run on before this protocol).
@@ -158,6 +158,8 @@ def report(a):
   (out / "report.json").write_text(json.dumps(rep, indent=1))
   (out / "table.md").write_text(md + "\n")
   print(md)
+  from jaxpick.reports.outcomes import plot_gains
+  print("plot:", plot_gains(rep, out / "gains.png"))
 
 
 def main(argv=None):

@@ -168,6 +168,35 @@ def outcome_benchmark_report(dirs: Sequence, out_dir) -> dict:
   return rep
 
 
+def plot_gains(rep: dict, path) -> str:
+  """Paired yield gain over min-max (mean and 95 % CI per plant) of every run in each test
+  subset of a :func:`protocol_report`, with half the oracle's mean gap marked. (The
+  criterion's own test is paired per plant, ``gain - gap/2``: :func:`gap_test`.)"""
+  from jaxpick.reports import _plots
+  plt = _plots.plt()
+  parts = [k for k in ("all", "plants_0_99", "plants_100_up") if k in rep]
+  fig, axes = plt.subplots(1, len(parts), figsize=(3.6 * len(parts), 3.2), squeeze=False,
+                           sharey=True)
+  for ax, part in zip(axes[0], parts):
+    summ, test = rep[part]["summary"], rep[part]["gap_test"]
+    runs = [r for r in ("nearest/pick_one", "outcome/pick_one", "oracle") if r in summ]
+    d = [summ[r]["diff_vs_min_max"]["yield"] for r in runs]
+    m = np.array([x["mean"] for x in d])
+    err = np.array([[x["mean"] - x["lo"] for x in d], [x["hi"] - x["mean"] for x in d]])
+    colors = {"nearest/pick_one": "tab:green", "outcome/pick_one": "tab:red",
+              "oracle": "tab:purple"}
+    ax.bar(range(len(runs)), m, yerr=err, capsize=4, color=[colors[r] for r in runs])
+    ax.set_xticks(range(len(runs)), [r.split("/")[0] for r in runs])
+    if test is not None:
+      ax.axhline(test["gap"]["mean"] / 2, ls="--", c="k", lw=1, label="half the oracle gap")
+    ax.axhline(0, c="0.5", lw=0.8)
+    ax.set_title(f"{part} ({summ[runs[0]]['n']} plants)", fontsize=9)
+  axes[0][0].set_ylabel("yield - min-max (berries per plant)")
+  axes[0][0].legend(fontsize=7, loc="upper left")
+  fig.tight_layout()
+  return _plots.save(fig, path, dpi=110)
+
+
 def dataset_statistics(records: Sequence[dict]) -> dict:
   """Counts of an outcome data set (:func:`jaxpick.pipeline.load_outcomes`): plants, steps,
   steps with a choice (>= 2 candidates), labels, roll-outs, physics steps, mean clean

@@ -194,7 +194,7 @@ def _metrics(y, d=0):
   return {**{m: 0.0 for m in keys}, "yield": int(y), "ripe_damaged": int(d)}
 
 
-def test_selection_rule_and_protocol_report():
+def test_selection_rule_and_protocol_report(tmp_path):
   """The protocol's selection: largest mean yield over the plants every candidate shares,
   ties by ripe damage then name; a missing candidate is an error; the report splits the test
   plants at 100."""
@@ -223,3 +223,6 @@ def test_selection_rule_and_protocol_report():
   assert rep["plants_100_up"]["gap_test"]["plants"] == len(range(105, 200, 7))
   assert rep["all"]["gap_test"]["gain"]["mean"] == pytest.approx(1.0)
   assert "Chosen: **b**" in md and "plants_100_up" in md
+  from jaxpick.reports.outcomes import plot_gains
+  png = plot_gains(rep, tmp_path / "gains.png")
+  assert png.endswith("gains.png") and (tmp_path / "gains.png").stat().st_size > 1000
