@@ -21,10 +21,10 @@ Three phases, each a separate invocation so that many processes can share one ph
   run without ``selected.json``. With ``--reuse DIR ...`` (earlier runs of the same plants
   and keys), plants whose baselines are there get only the model and min-max; ``report``
   then checks that min-max reproduced them.
-- ``report`` writes ``DIR/report.json``, ``DIR/table.md`` and ``DIR/gains.png``: the validation table, the
-  selection, and the gap test (``jaxpick.reports.outcomes.gap_test``) on all test plants and
-  on the subsets 0..99 (the benchmark's standard plants, seen by earlier models) and
-  100.. (plants no model was ever run on before this protocol).
+- ``report`` writes ``DIR/report.json``, ``DIR/table.md`` and ``DIR/gains.png``: the
+  validation table, the selection, and the gap test (``jaxpick.reports.outcomes.gap_test``)
+  on all test plants and on the subsets 0..99 (the benchmark's standard plants, seen by
+  earlier models) and 100.. (plants no model was ever run on before this protocol).
 
 Plant ``p`` uses the benchmark's key ``fold_in(key(seed), p)`` in every run (common random
 numbers), so all differences are paired per plant.

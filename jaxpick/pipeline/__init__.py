@@ -13,7 +13,8 @@ Public API (see ``docs/pipeline.md``):
   :class:`PickRecord`, :func:`compare_modes`, schedulers :func:`heuristic_scheduler` and
   :func:`gat_scheduler`
 - the physical harvest benchmark (plants that move, bruise and lose berries;
-  ``docs/pipeline.md``): :func:`harvest_physical` (Pick-One, Pick-All, ``"oracle"``; :func:`harvest_plant`: every run of one plant, its benchmark line) /
+  ``docs/pipeline.md``): :func:`harvest_physical` (Pick-One, Pick-All, ``"oracle"``;
+  :func:`harvest_plant`: every run of one plant, its benchmark line) /
   :class:`PhysHarvest`, :class:`PickAttempt`, :class:`BenchmarkConfig`, :func:`plan_pick`,
   :func:`random_scheduler`, statistics :func:`summarize`, :func:`mean_ci`,
   :func:`paired_difference`, :data:`BENCHMARK_METRICS`; files and plots in
@@ -30,8 +31,9 @@ Public API (see ``docs/pipeline.md``):
 
 from jaxpick.pipeline._benchmark import METRICS as BENCHMARK_METRICS
 from jaxpick.pipeline._benchmark import (BenchmarkConfig, PhysHarvest, PickAttempt,
-                                         harvest_physical, harvest_plant, mean_ci, paired_difference, plan_pick,
-                                         random_scheduler, summarize)
+                                         harvest_physical, harvest_plant, mean_ci,
+                                         paired_difference, plan_pick, random_scheduler,
+                                         summarize)
 from jaxpick.pipeline._harvest import (MODES, HarvestResult, PickRecord, Scheduler,
                                        compare_modes, gat_scheduler, harvest,
                                        heuristic_scheduler)
