@@ -48,7 +48,7 @@ import jax
 import numpy as np
 
 from jaxpick import sim
-from jaxpick.data import Scene, append_json_line, done_records, to_jsonable
+from jaxpick.data import append_json_line, done_records, to_jsonable
 from jaxpick.data.outcomes import RECORD_VERSION, candidate_value, scene_to_dict
 from jaxpick.pipeline._benchmark import BenchmarkConfig, _target, harvest_plant, plan_pick
 from jaxpick.pipeline._observe import observe, view_configuration
@@ -325,12 +325,7 @@ def merge_plant_runs(*dirs) -> dict:
 
 
 def nearest_scheduler():
-  """Ripe berries by increasing observed depth (``Scene.depth``; ties: x then y of the box):
-  the depth rule the outcome scorer is compared with (``docs/outcomes.md``)."""
-  def schedule_fn(scene: Scene) -> np.ndarray:
-    r = np.flatnonzero(scene.ripe)
-    if scene.depth is None:
-      raise ValueError(f"nearest_scheduler: scene {scene.file_name!r} carries no depth")
-    b = np.asarray(scene.boxes)[r]
-    return r[np.lexsort((b[:, 1], b[:, 0], np.asarray(scene.depth)[r]))]
-  return schedule_fn
+  """Ripe berries by increasing observed depth (:func:`jaxpick.schedule.nearest_order`): the
+  depth rule the outcome scorer is compared with (``docs/outcomes.md``)."""
+  from jaxpick.schedule import nearest_order
+  return nearest_order

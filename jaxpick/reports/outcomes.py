@@ -227,8 +227,9 @@ def plot_label_values(metrics: dict, path) -> str:
   m = [metrics[f"value_{n}"][0] for n in names]
   se = [metrics[f"value_{n}"][1] for n in names]
   fig, ax = plt.subplots(figsize=(5, 3))
-  ax.bar(names, m, yerr=se, color=[{"random": "0.6", "min_max": "tab:blue", "nearest": "tab:green",
-                                     "model": "tab:red", "best": "tab:purple"}[n] for n in names], capsize=4)
+  colors = {"random": "0.6", "min_max": "tab:blue", "nearest": "tab:green", "model": "tab:red",
+            "best": "tab:purple"}
+  ax.bar(names, m, yerr=se, color=[colors[n] for n in names], capsize=4)
   ax.set_ylabel("label value of the choice")
   ax.set_title(f"validation plants, {metrics['steps']} steps with a choice (mean +- SE)",
                fontsize=8)

@@ -85,6 +85,20 @@ def _scene_rule(boxes, ripe, occ, mask, size, key, rule):
   return rule_ranks(boxes, ripe, occ, mask, rule=rule, size=size, key=key)
 
 
+def nearest_order(scene: Scene) -> np.ndarray:
+  """The depth rule: the ripe berries by increasing observed depth (``Scene.depth``; ties: x,
+  then y of the box), first pick first.
+
+  Raises:
+    ValueError: the scene carries no depth.
+  """
+  if scene.depth is None:
+    raise ValueError(f"nearest_order: scene {scene.file_name!r} carries no depth")
+  r = np.flatnonzero(scene.ripe)
+  b = np.asarray(scene.boxes)[r]
+  return r[np.lexsort((b[:, 1], b[:, 0], np.asarray(scene.depth)[r]))]
+
+
 def rule_order(scene: Scene, rule: str, *, key: PRNGKey | None = None) -> np.ndarray:
   """Order of one scene under ``rule``: indices of its ripe berries, first pick first."""
   if rule not in RULES:

@@ -359,10 +359,10 @@ def outcome_loss(w_clean: float, w_harm: float, w_dist: float, w_choice: float =
       return total
     n_graph = graph.n_node.shape[0]
     seg = jnp.repeat(jnp.arange(n_graph), graph.n_node, total_repeat_length=m.shape[0])
-    dw = f32(disturbance_weight / 10.0)      # the disturbance channels are in decimetres
-    v_lab = graph.nodes["clean"] - f32(harm_weight) * graph.nodes["harm"] \
-        - dw * graph.nodes["disturb"]
-    v_mod = jax.nn.sigmoid(out[:, 0]) - f32(harm_weight) * out[:, 1] - dw * out[:, 2]
+    v_lab = _value(graph.nodes["clean"], graph.nodes["harm"], graph.nodes["disturb"],
+                   harm_weight, disturbance_weight)
+    v_mod = _value(jax.nn.sigmoid(out[:, 0]), out[:, 1], out[:, 2], harm_weight,
+                   disturbance_weight)
     neg = f32(-1e9)
     p = jraph.segment_softmax(jnp.where(m, v_lab / f32(temperature), neg), seg, n_graph)
     logq = _segment_log_softmax(jnp.where(m, v_mod / f32(temperature), neg), seg, n_graph)
@@ -371,6 +371,14 @@ def outcome_loss(w_clean: float, w_harm: float, w_dist: float, w_choice: float =
     choice = jnp.sum(jnp.where(many, ce, f32(0))) / jnp.maximum(many.sum(), 1).astype(f32)
     return total + f32(w_choice) * choice
   return loss
+
+
+def _value(p_clean, harm, disturb_dm, harm_weight: float, disturbance_weight: float):
+  """The decoding value ``p_clean - harm_weight harm - disturbance_weight disturbance`` of
+  the scorer's channels (the disturbance channel is in decimetres, the weight per metre)."""
+  f32 = jnp.float32
+  return (p_clean - f32(harm_weight) * harm
+          - f32(disturbance_weight) * disturb_dm / f32(10))
 
 
 def _segment_log_softmax(logits, seg, n):
@@ -498,10 +506,8 @@ def label_metrics(config: OutcomeTrainConfig, params, records: Sequence[dict]) -
     best = max(v_true.values())
     vals["model"].append(v_true[choice])
     vals["min_max"].append(v_true.get(mm, np.nan))
-    if scene.depth is not None:   # the depth rule (pipeline.nearest_scheduler) on the candidates
-      b = np.asarray(scene.boxes)
-      near = min(dets, key=lambda d: (float(scene.depth[d]), b[d, 0], b[d, 1]))
-      vals["nearest"].append(v_true[near])
+    if scene.depth is not None:
+      vals["nearest"].append(v_true[int(schedule.nearest_order(scene)[0])])
     vals["random"].append(float(np.mean(list(v_true.values()))))
     vals["best"].append(best)
     hit.append(v_true[choice] >= best - 1e-9)
@@ -629,8 +635,8 @@ def _dense_graph(boxes, ripe, occ, mask, size, depth, *, config: OutcomeTrainCon
 def _scene_values(params, boxes, ripe, occ, mask, size, depth, *, config):
   g, pick = _dense_graph(boxes, ripe, occ, mask, size, depth, config=config)
   out = _apply_members(params, g, model=config.model())[:boxes.shape[0]]
-  v = (jax.nn.sigmoid(out[:, 0]) - jnp.float32(config.harm_weight) * out[:, 1]
-       - jnp.float32(config.disturbance_weight) * out[:, 2] / jnp.float32(10))
+  v = _value(jax.nn.sigmoid(out[:, 0]), out[:, 1], out[:, 2], config.harm_weight,
+             config.disturbance_weight)
   return jnp.where(pick, v, -jnp.inf)
 
 

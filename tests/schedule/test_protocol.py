@@ -138,3 +138,19 @@ def test_min_max_ripe_only_ignores_unripe_neighbours():
              order=np.array([1, 2, 3, 0]))
   assert baseline_ranks([s], "min_max_ripe_only")[0][0] == 1
   assert baseline_ranks([s], "min_max")[0][0] != 1
+
+
+def test_nearest_order_is_the_depth_rule():
+  """Ripe berries by depth, ties by x then y; unripe ones left out; no depth is an error.
+  The harvest benchmark's depth rule is this function."""
+  from jaxpick import pipeline
+  from jaxpick.schedule import nearest_order
+  s = Scene(file_name="d", width=100, height=100,
+            boxes=[[50, 5, 5, 5], [10, 9, 5, 5], [10, 2, 5, 5], [0, 0, 5, 5], [70, 0, 5, 5]],
+            ripe=[True, True, True, False, True], occlusion=[3, 3, 3, -1, 3],
+            order=[0] * 5, depth=[0.3, 0.3, 0.3, 0.1, 0.2])
+  assert nearest_order(s).tolist() == [4, 2, 1, 0]
+  assert pipeline.nearest_scheduler()(s).tolist() == [4, 2, 1, 0]
+  with pytest.raises(ValueError, match="'nd' carries no depth"):
+    nearest_order(Scene(file_name="nd", width=100, height=100, boxes=[[0, 0, 5, 5]],
+                        ripe=[True], occlusion=[3], order=[0]))
