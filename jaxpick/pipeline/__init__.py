@@ -25,8 +25,10 @@ Public API (see ``docs/pipeline.md``):
   first pick in one forward pass)
 - outcome labels (``docs/outcomes.md``): :func:`label_plant`, :func:`generate_outcomes`,
   :func:`load_outcomes`, :class:`OutcomeConfig`, :func:`candidate_value`,
-  :func:`scene_from_dict`, :func:`nearest_scheduler` (the depth rule), :func:`harvest_plants` / :func:`merge_plant_runs` (extra schedulers
-  on the benchmark's plants and keys), :data:`OUTCOME_TRAIN_SEEDS`, :data:`OUTCOME_VALIDATION_SEEDS`
+  :func:`scene_from_dict`, :func:`nearest_scheduler` (the depth rule), :func:`harvest_plants` /
+  :func:`merge_plant_runs` (extra schedulers on the benchmark's plants and keys),
+  :func:`rollout_candidates` (one step's roll-outs), :class:`ExpectedOutcomeOracle` (the ceiling
+  of a label-predicting scheduler), :data:`OUTCOME_TRAIN_SEEDS`, :data:`OUTCOME_VALIDATION_SEEDS`
 """
 
 from jaxpick.pipeline._benchmark import METRICS as BENCHMARK_METRICS
@@ -42,8 +44,9 @@ from jaxpick.pipeline._latency import (PickPlan, make_gat_ranker, make_sequentia
 from jaxpick.pipeline._outcomes import TRAIN_SEEDS as OUTCOME_TRAIN_SEEDS
 from jaxpick.pipeline._outcomes import VALIDATION_SEEDS as OUTCOME_VALIDATION_SEEDS
 from jaxpick.data.outcomes import candidate_value, load_outcomes, scene_from_dict
-from jaxpick.pipeline._outcomes import (OutcomeConfig, generate_outcomes, harvest_plants,
-                                        label_plant, merge_plant_runs, nearest_scheduler)
+from jaxpick.pipeline._outcomes import (ExpectedOutcomeOracle, OutcomeConfig, generate_outcomes,
+                                        harvest_plants, label_plant, merge_plant_runs,
+                                        nearest_scheduler, rollout_candidates)
 from jaxpick.pipeline._observe import Observation, observe, view_configuration
 from jaxpick.pipeline._reach import (DEFAULT_STANDOFF, DEFAULT_STEPS, ProMPLibrary, ReachPlan,
                                      fit_library, library_from_distributions, plan_reach,
@@ -58,7 +61,8 @@ __all__ = [
     "harvest_plant",
     "mean_ci", "paired_difference", "plan_pick", "random_scheduler", "summarize",
     "PickPlan", "make_gat_ranker", "make_sequential_ranker", "plan_first_pick",
-    "OUTCOME_TRAIN_SEEDS", "OUTCOME_VALIDATION_SEEDS", "OutcomeConfig", "candidate_value",
+    "OUTCOME_TRAIN_SEEDS", "OUTCOME_VALIDATION_SEEDS", "ExpectedOutcomeOracle", "OutcomeConfig",
+    "candidate_value", "rollout_candidates",
     "generate_outcomes", "harvest_plants", "label_plant", "load_outcomes", "merge_plant_runs",
     "nearest_scheduler", "scene_from_dict",
 ]

@@ -191,15 +191,19 @@ def harvest_physical(plant_sim: sim.PlantSim, library: ProMPLibrary, scheduler, 
     return scene, observe(scene, present=state.present, ripe=ripe & ~tried, q_view=q_view,
                           camera=camera)
 
-  def order_of(obs):
-    order = np.asarray(scheduler(obs.scene), np.int64).reshape(-1)
+  def order_of(obs, scene, state):
+    if getattr(scheduler, "privileged", False):  # an upper bound that sees the true plant
+      order = scheduler(obs.scene, obs=obs, scene3d=scene, state=state)
+    else:
+      order = scheduler(obs.scene)
+    order = np.asarray(order, np.int64).reshape(-1)
     if not set(order.tolist()) <= set(np.flatnonzero(obs.scene.ripe).tolist()):
       raise ValueError(f"harvest_physical: the scheduler returned {order.tolist()}, not all "
                        "ripe detections of the scene")
     return list(order)
 
   scene, obs = look(state)
-  queue = order_of(obs)
+  queue = order_of(obs, scene, state)
   first_targets = {}
   if mode == "pick_all":  # the first view's targets, kept for the whole harvest
     for r, det in enumerate(queue):
@@ -209,7 +213,7 @@ def harvest_physical(plant_sim: sim.PlantSim, library: ProMPLibrary, scheduler, 
   for attempt in range(int(ripe.sum())):
     if mode == "pick_one" and attempt > 0:
       scene, obs = look(state)
-      queue = order_of(obs)
+      queue = order_of(obs, scene, state)
     while queue and (tried[obs.berry_index[queue[0]]]
                      or not state.present[obs.berry_index[queue[0]]]):
       queue.pop(0)

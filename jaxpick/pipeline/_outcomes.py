@@ -95,6 +95,114 @@ def _rollout_key(root: jax.Array, step: int, berry: int, sample: int) -> jax.Arr
                             sample)
 
 
+def rollout_candidates(plant_sim: sim.PlantSim, library: ProMPLibrary, state: sim.PlantState,
+                       scene3d: sim.PlantScene, obs, dets, *, key: jax.Array,
+                       cfg: OutcomeConfig = OutcomeConfig(),
+                       camera: sim.CameraParams = sim.CameraParams(), mjx_fn=None):
+  """Rolls out every candidate detection ``dets`` of one step ``cfg.num_samples`` times from
+  ``state``, all in one :func:`jaxpick.sim.execute` batch (the benchmark's reach: noisy
+  target, best-clearance ProMP sample, contacts on).
+
+  Roll-out ``k`` of berry ``b`` uses ``fold_in(fold_in(key, b + 1), k)`` (``key`` is the
+  step's key).
+
+  Returns:
+    ``(candidates, new_states, rollouts, physics_steps)``: one label dict per detection (the
+    fields of ``docs/outcomes.md``), ``{(candidate index, sample): plant state after it}``,
+    and the executed counts.
+  """
+  bc = cfg.bench
+  ripe = plant_sim.plant.ripe
+  rows, owner = [], []          # owner: (candidate index, sample) of each executed row
+  feasible = np.zeros((len(dets), cfg.num_samples), bool)
+  for ci, det in enumerate(dets):
+    berry = int(obs.berry_index[det])
+    for k in range(cfg.num_samples):
+      k_det, k_reach = jax.random.split(
+          jax.random.fold_in(jax.random.fold_in(key, berry + 1), k))
+      target = _target(obs, int(det), k_det, bc, camera)
+      full, _ = plan_pick(library, target, obs.q_view, scene3d, state.present, berry,
+                          key=k_reach, cfg=bc)
+      if len(full):
+        rows.append(full[0])
+        owner.append((ci, k))
+        feasible[ci, k] = True
+  outcomes = np.zeros((len(dets), cfg.num_samples, len(SAMPLE_FIELDS)))
+  new_states: dict = {}
+  n_phys = 0
+  if rows:
+    traj = np.stack(rows)
+    if cfg.backend == "mjx":
+      pad = -len(traj) % cfg.mjx_pad
+      traj = np.concatenate([traj, np.repeat(traj[:1], pad, 0)]) if pad else traj
+    trace = sim.execute(plant_sim, state, traj, backend=cfg.backend, mjx_fn=mjx_fn)
+    n_phys = len(rows) * (bc.total_steps - 1) * plant_sim.substeps
+    for r, (ci, k) in enumerate(owner):
+      berry = int(obs.berry_index[dets[ci]])
+      out, new = sim.reach_outcome(plant_sim, state, trace, r, berry, bc.pick)
+      harmed = set(out.newly_damaged) | set(out.newly_lost)
+      outcomes[ci, k] = [out.picked, out.target_damaged, len(out.newly_damaged),
+                         len(out.newly_lost), sum(1 for i in harmed if ripe[i]),
+                         float(np.delete(out.displacement, berry).sum())]
+      new_states[(ci, k)] = new
+  cands = []
+  for ci, det in enumerate(dets):
+    o = outcomes[ci]
+    clean = o[:, 0] * (1 - o[:, 1])
+    cands.append({"det": int(det), "berry": int(obs.berry_index[det]),
+                  "clean": float(clean.mean()), "picked": float(o[:, 0].mean()),
+                  "target_damaged": float(o[:, 1].mean()),
+                  "others_damaged": float(o[:, 2].mean()), "others_lost": float(o[:, 3].mean()),
+                  "ripe_harmed": float(o[:, 4].mean()), "disturbance": float(o[:, 5].mean()),
+                  "feasible": float(feasible[ci].mean()),
+                  "samples": np.round(o, 5).tolist()})
+  return cands, new_states, len(rows), n_phys
+
+
+class ExpectedOutcomeOracle:
+  """A privileged scheduler: the ceiling of any scheduler that predicts outcome labels.
+
+  Before every pick of a Pick-One harvest (:func:`jaxpick.pipeline.harvest_physical`) it rolls
+  out every ripe detection ``cfg.num_samples`` times from the *true* plant state with
+  :func:`rollout_candidates` (the label generator's roll-outs: detector noise and ProMP
+  draws, keys ``fold_in(key, 3_000_000 + step)``, independent of the harvest's own draws) and
+  orders the detections by the label value (:func:`jaxpick.data.outcomes.candidate_value`),
+  ties by the depth rule. The harvest then executes the first as for any scheduler: with the
+  scheduler's detector noise and its own ProMP draw, so the outcome is not known in advance.
+
+  A scorer that predicted every label exactly would choose as this does. Unlike the
+  benchmark's oracle (:func:`jaxpick.pipeline.harvest_physical` with ``"oracle"``), it sees
+  no exact target and does not know which execution will succeed. It reads the simulator
+  state, so it is a measuring stick, never a scheduler for a robot.
+  """
+
+  privileged = True
+
+  def __init__(self, plant_sim: sim.PlantSim, library: ProMPLibrary, *, key: jax.Array,
+               cfg: OutcomeConfig = OutcomeConfig(explore=0.0),
+               camera: sim.CameraParams = sim.CameraParams()):
+    self._args = (plant_sim, library)
+    self._key, self._cfg, self._camera = key, cfg, camera
+    self._step = 0
+    self.rollouts = 0
+
+  def __call__(self, scene, *, obs, scene3d, state) -> np.ndarray:
+    from jaxpick.schedule import nearest_order
+    dets = np.flatnonzero(obs.scene.ripe)
+    if dets.size == 0:
+      return dets.astype(np.int64)
+    cands, _, n, _ = rollout_candidates(
+        *self._args, state, scene3d, obs, dets,
+        key=jax.random.fold_in(self._key, 3_000_000 + self._step), cfg=self._cfg,
+        camera=self._camera)
+    self._step += 1
+    self.rollouts += n
+    value = np.array([candidate_value(c) for c in cands])
+    rank = np.empty(len(scene.ripe), np.int64)
+    rank[np.asarray(nearest_order(scene), np.int64)] = np.arange(int(scene.ripe.sum()))
+    return dets[np.lexsort((rank[dets], -value))]
+
+
 def label_plant(plant_sim: sim.PlantSim, library: ProMPLibrary, *, key: jax.Array,
                 cfg: OutcomeConfig = OutcomeConfig(),
                 camera: sim.CameraParams = sim.CameraParams(), mjx_fn=None) -> dict:
@@ -115,7 +223,6 @@ def label_plant(plant_sim: sim.PlantSim, library: ProMPLibrary, *, key: jax.Arra
     "physics_steps": int}``; a step record is ``{"t", "scene", "berry_index", "candidates":
     [{"det", "berry", "clean", ...}], "chosen": det, "chosen_by": "greedy" | "random"}``.
   """
-  bc = cfg.bench
   plant = plant_sim.plant
   ripe = plant.ripe
   home = np.asarray(sim.HOME_Q, np.float64)
@@ -135,48 +242,11 @@ def label_plant(plant_sim: sim.PlantSim, library: ProMPLibrary, *, key: jax.Arra
     dets = np.flatnonzero(obs.scene.ripe)
     if dets.size == 0:
       break
-    rows, owner = [], []          # owner: (candidate index, sample) of each executed row
-    feasible = np.zeros((len(dets), cfg.num_samples), bool)
-    for ci, det in enumerate(dets):
-      berry = int(obs.berry_index[det])
-      for k in range(cfg.num_samples):
-        k_det, k_reach = jax.random.split(_rollout_key(key, t, berry, k))
-        target = _target(obs, int(det), k_det, bc, camera)
-        full, _ = plan_pick(library, target, obs.q_view, scene3d, state.present, berry,
-                            key=k_reach, cfg=bc)
-        if len(full):
-          rows.append(full[0])
-          owner.append((ci, k))
-          feasible[ci, k] = True
-    outcomes = np.zeros((len(dets), cfg.num_samples, len(SAMPLE_FIELDS)))
-    new_states: dict = {}
-    if rows:
-      traj = np.stack(rows)
-      if cfg.backend == "mjx":
-        pad = -len(traj) % cfg.mjx_pad
-        traj = np.concatenate([traj, np.repeat(traj[:1], pad, 0)]) if pad else traj
-      trace = sim.execute(plant_sim, state, traj, backend=cfg.backend, mjx_fn=mjx_fn)
-      n_roll += len(rows)
-      n_phys += len(rows) * (bc.total_steps - 1) * plant_sim.substeps
-      for r, (ci, k) in enumerate(owner):
-        berry = int(obs.berry_index[dets[ci]])
-        out, new = sim.reach_outcome(plant_sim, state, trace, r, berry, bc.pick)
-        harmed = set(out.newly_damaged) | set(out.newly_lost)
-        outcomes[ci, k] = [out.picked, out.target_damaged, len(out.newly_damaged),
-                           len(out.newly_lost), sum(1 for i in harmed if ripe[i]),
-                           float(np.delete(out.displacement, berry).sum())]
-        new_states[(ci, k)] = new
-    cands = []
-    for ci, det in enumerate(dets):
-      o = outcomes[ci]
-      clean = o[:, 0] * (1 - o[:, 1])
-      cands.append({"det": int(det), "berry": int(obs.berry_index[det]),
-                    "clean": float(clean.mean()), "picked": float(o[:, 0].mean()),
-                    "target_damaged": float(o[:, 1].mean()),
-                    "others_damaged": float(o[:, 2].mean()), "others_lost": float(o[:, 3].mean()),
-                    "ripe_harmed": float(o[:, 4].mean()), "disturbance": float(o[:, 5].mean()),
-                    "feasible": float(feasible[ci].mean()),
-                    "samples": np.round(o, 5).tolist()})
+    cands, new_states, n_r, n_p = rollout_candidates(
+        plant_sim, library, state, scene3d, obs, dets, key=jax.random.fold_in(key, t),
+        cfg=cfg, camera=camera, mjx_fn=mjx_fn)
+    n_roll += n_r
+    n_phys += n_p
     pk = jax.random.fold_in(key, 10**6 + t)
     u, tie = (np.asarray(x) for x in (jax.random.uniform(jax.random.fold_in(pk, 0)),
                                       jax.random.uniform(jax.random.fold_in(pk, 1),

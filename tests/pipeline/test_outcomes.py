@@ -121,3 +121,42 @@ def test_label_matches_direct_execution(library):
   assert checked >= 1
   clean = np.array(step["candidates"][0]["samples"])
   assert step["candidates"][0]["clean"] == pytest.approx(np.mean(clean[:, 0] * (1 - clean[:, 1])))
+
+
+@pytest.mark.slow
+def test_expected_outcome_oracle_orders_by_label_value(library):
+  """The ceiling scheduler sees the true plant: its order is the label value of
+  rollout_candidates on the true state (ties by the depth rule), step by step, and a harvest
+  passes it the state it observed."""
+  ps = sim.make_plant_sim(sim.make_plant(10_003))
+  cfg = pipeline.OutcomeConfig(num_samples=2, explore=0.0)
+  key = jax.random.key(5)
+  oracle = pipeline.ExpectedOutcomeOracle(ps, library, key=key, cfg=cfg)
+  state = sim.initial_state(ps)
+  scene3d = sim.plant_scene(ps, state)
+  q_view = pipeline.view_configuration(scene3d.berries[ps.plant.ripe])
+  obs = pipeline.observe(scene3d, present=state.present, ripe=ps.plant.ripe, q_view=q_view)
+  order = oracle(obs.scene, obs=obs, scene3d=scene3d, state=state)
+  dets = np.flatnonzero(obs.scene.ripe)
+  assert sorted(order.tolist()) == dets.tolist()
+  cands, _, n, _ = pipeline.rollout_candidates(ps, library, state, scene3d, obs, dets,
+                                               key=jax.random.fold_in(key, 3_000_000), cfg=cfg)
+  assert oracle.rollouts == n > 0
+  value = {c["det"]: pipeline.candidate_value(c) for c in cands}
+  got = [value[d] for d in order.tolist()]
+  assert got == sorted(got, reverse=True)
+  ties = [d for d in dets.tolist() if value[d] == max(value.values())]
+  depth_first = [d for d in pipeline.nearest_scheduler()(obs.scene).tolist() if d in ties]
+  assert order[0] == depth_first[0]
+
+  seen = []
+
+  class Recording(pipeline.ExpectedOutcomeOracle):
+    def __call__(self, scene, *, obs, scene3d, state):
+      seen.append(state.present.copy())
+      return super().__call__(scene, obs=obs, scene3d=scene3d, state=state)
+
+  h = pipeline.harvest_physical(ps, library, Recording(ps, library, key=key, cfg=cfg),
+                                key=key)
+  assert len(seen) >= h.metrics["attempts"] >= 1
+  assert seen[0].all()   # the first look is at the whole plant

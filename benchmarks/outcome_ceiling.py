@@ -1,0 +1,119 @@
+"""How much of the oracle's gap can ordering close? The expected-outcome oracle (issue 17).
+
+The benchmark's oracle (``docs/pipeline.md``) knows more than the order: it targets the true
+berry positions and commits only the execution it has seen succeed. A scheduler, however
+good, executes with the detector's noise and its own ProMP draw. This script harvests the
+benchmark's plants with :class:`jaxpick.pipeline.ExpectedOutcomeOracle`, the scheduler that
+knows every candidate's expected label (from roll-outs on the true plant) and is then
+executed like any scheduler, so it bounds what a label-predicting scorer can reach. min-max
+runs beside it on the same keys, as a check that the lines pair with earlier runs:
+
+  python benchmarks/outcome_ceiling.py harvest --out DIR [--plants 300] [--shard I N]
+  python benchmarks/outcome_ceiling.py report --out DIR --with RUN_DIR ...
+
+``report`` merges ``DIR`` with earlier benchmark runs of the same plants and keys (min-max,
+the depth rule, the oracle, a model) and applies the gap test
+(:func:`jaxpick.reports.outcomes.gap_test`) to every run, writing ``DIR/ceiling.json`` and
+``DIR/ceiling.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+import sys
+import time
+
+CEILING = "expected_oracle/pick_one"
+
+
+def harvest(a):
+  import jax
+
+  from jaxpick import pipeline, sim
+  from jaxpick.data import append_json_line, done_records
+  from jaxpick.sim import load_or_make_demos
+  demos, where = load_or_make_demos(a.demos)
+  library = pipeline.fit_library(demos)
+  out = pathlib.Path(a.out)
+  out.mkdir(parents=True, exist_ok=True)
+  path = out / f"runs_{a.shard[0]}of{a.shard[1]}.jsonl"
+  done = done_records(path)
+  root = jax.random.key(a.seed)
+  cfg = pipeline.OutcomeConfig(num_samples=a.samples, explore=0.0)
+  print(f"demos: {where}; {a.samples} roll-outs per candidate; writing {path}", flush=True)
+  for p in list(range(a.start, a.start + a.plants))[a.shard[0]::a.shard[1]]:
+    if p in done:
+      continue
+    t0 = time.perf_counter()
+    ps = sim.make_plant_sim(sim.make_plant(p))
+    key = jax.random.fold_in(root, p)
+    oracle = pipeline.ExpectedOutcomeOracle(ps, library, key=key, cfg=cfg)
+    runs = {CEILING: (oracle, "pick_one"),
+            "min_max/pick_one": (pipeline.heuristic_scheduler("min_max"), "pick_one")}
+    line = {"plant": p, **pipeline.harvest_plant(ps, library, runs, key=key),
+            "rollouts": oracle.rollouts}
+    append_json_line(path, line)
+    print(f"plant {p}: " + ", ".join(f"{r} {m['yield']}/{m['ripe']}"
+                                     for r, m in line["runs"].items())
+          + f", {oracle.rollouts} roll-outs ({time.perf_counter() - t0:.1f} s)", flush=True)
+
+
+def report(a):
+  import numpy as np
+
+  from jaxpick.pipeline import merge_plant_runs
+  from jaxpick.reports.outcomes import gap_test
+  out = pathlib.Path(a.out)
+  per = merge_plant_runs(*a.with_, out)       # the earlier runs first: min-max is checked
+  mine = merge_plant_runs(out)
+  old = merge_plant_runs(*a.with_).get("min_max/pick_one", {})
+  new = mine.get("min_max/pick_one", {})
+  both = sorted(set(old) & set(new))
+  same = [p for p in both if all(new[p][k] == old[p][k] for k in
+                                 ("yield", "ripe_damaged", "unripe_damaged", "lost"))]
+  rep = {"min_max_check": {"plants": len(both), "identical": len(same)}, "runs": {}}
+  lines = ["| run | plants | yield - min-max | fraction of the oracle's gap | gain - gap/2 |"
+           " ripe damaged - min-max |", "|---|---|---|---|---|---|"]
+  ci = lambda c: f"{c['mean']:+.3f} [{c['lo']:+.3f}, {c['hi']:+.3f}]"  # noqa: E731
+  for run in sorted(r for r in per if r not in ("min_max/pick_one", "oracle")):
+    g = gap_test(per, run=run)
+    if not g["plants"]:
+      continue
+    rep["runs"][run] = g
+    lo, hi = g["fraction_closed_ci"]
+    lines.append(f"| {run} | {g['plants']} | {ci(g['gain'])} | {g['fraction_closed']:.2f} "
+                 f"[{lo:.2f}, {hi:.2f}] | {ci(g['excess'])} | {ci(g['ripe_damage_diff'])} |")
+  y = {r: np.mean([m["yield"] for m in per[r].values()]) for r in per}
+  md = "\n".join(lines) + (f"\n\nmin-max, run again beside the ceiling, gave identical "
+                           f"metrics on {len(same)} of {len(both)} plants.\n")
+  rep["mean_yield"] = y
+  (out / "ceiling.json").write_text(json.dumps(rep, indent=1))
+  (out / "ceiling.md").write_text(md)
+  print(md)
+
+
+def main(argv=None):
+  ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+  sub = ap.add_subparsers(dest="cmd", required=True)
+  h = sub.add_parser("harvest")
+  h.add_argument("--out", required=True)
+  h.add_argument("--plants", type=int, default=300)
+  h.add_argument("--start", type=int, default=0)
+  h.add_argument("--samples", type=int, default=4, help="roll-outs per candidate and step")
+  h.add_argument("--shard", type=int, nargs=2, default=[0, 1], metavar=("I", "N"))
+  h.add_argument("--demos", default=None)
+  h.add_argument("--seed", type=int, default=0)
+  r = sub.add_parser("report")
+  r.add_argument("--out", required=True)
+  r.add_argument("--with", dest="with_", nargs="+", required=True, metavar="RUN_DIR")
+  a = ap.parse_args(argv)
+  if a.cmd == "harvest" and not 0 <= a.shard[0] < a.shard[1]:
+    ap.error(f"--shard: expected I N with 0 <= I < N, got {a.shard}")
+  {"harvest": harvest, "report": report}[a.cmd](a)
+  return 0
+
+
+if __name__ == "__main__":
+  sys.exit(main())
