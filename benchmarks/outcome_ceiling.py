@@ -6,9 +6,13 @@ good, executes with the detector's noise and its own ProMP draw. This script har
 benchmark's plants with :class:`jaxpick.pipeline.ExpectedOutcomeOracle`, the scheduler that
 knows every candidate's expected label (from roll-outs on the true plant) and is then
 executed like any scheduler, so it bounds what a label-predicting scorer can reach. min-max
-runs beside it on the same keys, as a check that the lines pair with earlier runs:
+runs beside it on the same keys, as a check that the lines pair with earlier runs. With
+``--runs noisy_oracle min_max`` it harvests the benchmark's oracle with the schedulers' noisy
+view instead (``harvest_physical(..., "noisy_oracle")``), which splits the rest of the gap
+into exact targets and hindsight:
 
-  python benchmarks/outcome_ceiling.py harvest --out DIR [--plants 300] [--shard I N]
+  python benchmarks/outcome_ceiling.py harvest --out DIR [--plants 300] [--shard I N] \
+      [--samples 4] [--runs expected_oracle min_max]
   python benchmarks/outcome_ceiling.py report --out DIR --with RUN_DIR ...
 
 ``report`` merges ``DIR`` with earlier benchmark runs of the same plants and keys (min-max,
@@ -50,8 +54,9 @@ def harvest(a):
     ps = sim.make_plant_sim(sim.make_plant(p))
     key = jax.random.fold_in(root, p)
     oracle = pipeline.ExpectedOutcomeOracle(ps, library, key=key, cfg=cfg)
-    runs = {CEILING: (oracle, "pick_one"),
-            "min_max/pick_one": (pipeline.heuristic_scheduler("min_max"), "pick_one")}
+    every = {CEILING: (oracle, "pick_one"), "noisy_oracle": ("noisy_oracle", "pick_one"),
+             "min_max/pick_one": (pipeline.heuristic_scheduler("min_max"), "pick_one")}
+    runs = {r: every[r] for r in every if r.split("/")[0] in a.runs}
     line = {"plant": p, **pipeline.harvest_plant(ps, library, runs, key=key),
             "rollouts": oracle.rollouts}
     append_json_line(path, line)
@@ -102,6 +107,10 @@ def main(argv=None):
   h.add_argument("--plants", type=int, default=300)
   h.add_argument("--start", type=int, default=0)
   h.add_argument("--samples", type=int, default=4, help="roll-outs per candidate and step")
+  h.add_argument("--runs", nargs="+", default=["expected_oracle", "min_max"],
+                 choices=["expected_oracle", "noisy_oracle", "min_max"],
+                 help="what to harvest per plant (min-max checks the pairing with earlier "
+                      "runs; noisy_oracle is the oracle with the schedulers' noisy view)")
   h.add_argument("--shard", type=int, nargs=2, default=[0, 1], metavar=("I", "N"))
   h.add_argument("--demos", default=None)
   h.add_argument("--seed", type=int, default=0)

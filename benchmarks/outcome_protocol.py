@@ -16,11 +16,12 @@ Three phases, each a separate invocation so that many processes can share one ph
   with the largest mean yield on the validation plants, ties broken by fewer ripe berries
   damaged, then by name. It writes ``DIR/selected.json`` (the rule, every candidate's
   validation figures and the choice).
-- ``test`` harvests benchmark plants ``0 .. plants-1`` with min-max, the depth rule, the
-  oracle and the *selected* run only (named ``outcome``), into ``DIR/test/``; it refuses to
-  run without ``selected.json``. With ``--reuse DIR ...`` (earlier runs of the same plants
-  and keys), plants whose baselines are there get only the model and min-max; ``report``
-  then checks that min-max reproduced them.
+- ``test`` harvests benchmark plants ``start .. start+plants-1`` (``--start``, default 0)
+  with min-max, the depth rule, the oracle and the *selected* run only (named ``outcome``),
+  into ``DIR/test/``; it refuses to run without ``selected.json``. With ``--reuse DIR ...``
+  (earlier runs of the same plants and keys), plants whose baselines are there get only the
+  model and min-max; ``report`` then checks that min-max reproduced them. ``--time-limit``
+  stops starting plants, so each shard keeps a prefix of its plants.
 - ``report`` writes ``DIR/report.json``, ``DIR/table.md`` and ``DIR/gains.png``: the
   validation table, the selection, and the gap test (``jaxpick.reports.outcomes.gap_test``)
   on all test plants and on the subsets 0..99 (the benchmark's standard plants, seen by
@@ -115,15 +116,17 @@ def test(a):
   run = json.loads(sel.read_text())["run"]
   library, where = _library(a.demos)
   fns = {"outcome": _fixed(outcome_scheduler(run)), **_heuristics()}
-  plants = list(range(a.plants))
+  plants = list(range(a.start, a.start + a.plants))
+  deadline = None if a.time_limit is None else time.time() + a.time_limit
   reused = _reusable(a.reuse, plants)
   if reused:   # baselines exist: harvest the model, and min-max again as a check of them
     pipeline.harvest_plants(out / "test", reused, {k: fns[k] for k in ("outcome", "min_max")},
                             library=library, oracle=False, seed=a.seed, shard=tuple(a.shard),
-                            tag="model", progress=lambda s: print(s, flush=True))
+                            tag="model", progress=lambda s: print(s, flush=True),
+                            deadline=deadline)
   pipeline.harvest_plants(out / "test", [p for p in plants if p not in set(reused)], fns,
                           library=library, oracle=True, seed=a.seed, shard=tuple(a.shard),
-                          progress=lambda s: print(s, flush=True))
+                          progress=lambda s: print(s, flush=True), deadline=deadline)
 
 
 BASELINES = ("min_max/pick_one", "nearest/pick_one", "oracle")
@@ -173,6 +176,12 @@ def main(argv=None):
       p.add_argument("--shard", type=int, nargs=2, default=[0, 1], metavar=("I", "N"))
       p.add_argument("--demos", default=None)
       p.add_argument("--seed", type=int, default=0)
+    if name == "test":
+      p.add_argument("--start", type=int, default=0,
+                     help="first test plant (plants start .. start + plants - 1)")
+      p.add_argument("--time-limit", type=float, default=None, metavar="S",
+                     help="start no new plant after S seconds (each shard keeps a prefix "
+                          "of its plants)")
     if name in ("test", "report"):
       p.add_argument("--reuse", nargs="*", default=[], metavar="DIR",
                      help="earlier benchmark runs of the same plants and keys: plants with "

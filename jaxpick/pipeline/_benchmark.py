@@ -16,6 +16,10 @@ pushed berries stay moved).
   commits the one that picks its berry undamaged with the least disturbance of the others
   (damaged or lost neighbours first, then how far they were pushed). It stops when no
   candidate succeeds. An upper bound of a greedy kind.
+* **Noisy oracle** (``"noisy_oracle"``, a diagnostic): the oracle with the schedulers'
+  view, the detected ripe berries only and their noisy back-projected targets. Between the
+  two oracles lies the value of exact targets; between it and the best scheduler, that of
+  committing only an execution already seen to succeed.
 """
 
 from __future__ import annotations
@@ -161,7 +165,7 @@ def harvest_physical(plant_sim: sim.PlantSim, library: ProMPLibrary, scheduler, 
                      mode: str = "pick_one", cfg: BenchmarkConfig = BenchmarkConfig(),
                      camera: sim.CameraParams = sim.CameraParams(), mjx_fn=None) -> PhysHarvest:
   """Harvests one physical plant with a scheduler (``mode`` ``"pick_one"`` / ``"pick_all"``)
-  or the oracle (``scheduler="oracle"``). See the module docstring.
+  or the oracle (``scheduler="oracle"`` or ``"noisy_oracle"``). See the module docstring.
 
   With ``cfg.backend="mjx"`` the reaches run in MJX through ``mjx_fn``
   (:func:`jaxpick.sim.make_mjx_executor` of this plant, built here when None; it compiles per
@@ -173,8 +177,9 @@ def harvest_physical(plant_sim: sim.PlantSim, library: ProMPLibrary, scheduler, 
   """
   if cfg.backend == "mjx" and mjx_fn is None:  # one executor per harvest, not per reach
     mjx_fn = sim.make_mjx_executor(plant_sim)
-  if scheduler == "oracle":
-    return _harvest_oracle(plant_sim, library, key=key, cfg=cfg, mjx_fn=mjx_fn)
+  if scheduler in ("oracle", "noisy_oracle"):
+    return _harvest_oracle(plant_sim, library, key=key, cfg=cfg, mjx_fn=mjx_fn,
+                           noisy=scheduler == "noisy_oracle", camera=camera)
   if mode not in ("pick_one", "pick_all"):
     raise ValueError(f"harvest_physical: mode must be 'pick_one' or 'pick_all', got {mode!r}")
   t0 = time.perf_counter()
@@ -268,7 +273,9 @@ def harvest_plant(plant_sim: sim.PlantSim, library: ProMPLibrary, runs: dict, *,
           "picks": picks, "seconds": round(time.perf_counter() - t0, 2)}
 
 
-def _harvest_oracle(plant_sim, library, *, key, cfg: BenchmarkConfig, mjx_fn=None) -> PhysHarvest:
+def _harvest_oracle(plant_sim, library, *, key, cfg: BenchmarkConfig, mjx_fn=None,
+                    noisy: bool = False,
+                    camera: sim.CameraParams = sim.CameraParams()) -> PhysHarvest:
   t0 = time.perf_counter()
   plant = plant_sim.plant
   home = np.asarray(sim.HOME_Q, np.float64)
@@ -280,10 +287,20 @@ def _harvest_oracle(plant_sim, library, *, key, cfg: BenchmarkConfig, mjx_fn=Non
       break
     scene = sim.plant_scene(plant_sim, state)
     q_view = view_configuration(scene.berries[cands], home)
-    rows, owner, clrs = [], [], []
+    if noisy:   # the schedulers' view: detected berries only, noisy back-projected targets
+      obs = observe(scene, present=state.present, ripe=state.present & plant.ripe,
+                    q_view=q_view, camera=camera)
+      det_of = {int(b): d for d, b in enumerate(obs.berry_index) if obs.scene.ripe[d]}
+      cands = np.array([c for c in cands if int(c) in det_of], np.int64)
+    rows, owner, clrs, errs = [], [], [], {}
     for c in cands:
       k = jax.random.fold_in(jax.random.fold_in(key, attempt), int(c) + 1)
-      full, clr = plan_pick(library, scene.berries[c], q_view, scene, state.present, int(c),
+      target = scene.berries[c]
+      if noisy:
+        k_det, k = jax.random.split(k)
+        target = _target(obs, det_of[int(c)], k_det, cfg, camera)
+      errs[int(c)] = float(np.linalg.norm(np.asarray(target) - scene.berries[c]))
+      full, clr = plan_pick(library, target, q_view, scene, state.present, int(c),
                             key=k, cfg=cfg, top=cfg.oracle_samples)
       rows.extend(full)
       owner.extend([int(c)] * len(full))
@@ -302,9 +319,9 @@ def _harvest_oracle(plant_sim, library, *, key, cfg: BenchmarkConfig, mjx_fn=Non
     if best is None:
       break
     r, out, state = best
-    attempts.append(PickAttempt(attempt, out.target, 0.0, float(clrs[r]), out))
+    attempts.append(PickAttempt(attempt, out.target, errs[out.target], float(clrs[r]), out))
     trajs.append(rows[r])
-  return PhysHarvest(mode="oracle", attempts=attempts, state=state,
+  return PhysHarvest(mode="noisy_oracle" if noisy else "oracle", attempts=attempts, state=state,
                      metrics=_metrics(plant, state, len(attempts), cfg, len(attempts),
                                       time.perf_counter() - t0),
                      trajectories=np.array(trajs).reshape(-1, cfg.total_steps, 7))

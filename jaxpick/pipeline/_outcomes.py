@@ -340,7 +340,8 @@ def harvest_plants(out_dir, plants: Sequence[int], schedulers: dict, *, library:
                    cfg: BenchmarkConfig = BenchmarkConfig(),
                    plant_config: sim.PlantConfig = sim.PlantConfig(), seed: int = 0,
                    shard: tuple[int, int] = (0, 1), tag: str = "runs",
-                   progress: Callable[[str], None] | None = None) -> pathlib.Path:
+                   progress: Callable[[str], None] | None = None,
+                   deadline: float | None = None) -> pathlib.Path:
   """Harvests plants ``plants[I::N]`` with given schedulers, one JSON line per plant in
   ``<out>/<tag>_<I>of<N>.jsonl`` in the benchmark's line format (``plant``, ``n_ripe``,
   ``n_unripe``, ``runs``: ``{"<name>/<mode>" | "oracle": metrics}``, ``seconds``), with the
@@ -351,6 +352,8 @@ def harvest_plants(out_dir, plants: Sequence[int], schedulers: dict, *, library:
   Args:
     schedulers: ``{name: plant seed -> Scheduler}`` (a factory, so a stateful scheduler such
       as the random one starts afresh on every plant).
+    deadline: ``time.time()`` after which no new plant is started (the finished ones are
+      kept, so each shard stops after a prefix of its plants).
   """
   out = pathlib.Path(out_dir)
   out.mkdir(parents=True, exist_ok=True)
@@ -360,6 +363,8 @@ def harvest_plants(out_dir, plants: Sequence[int], schedulers: dict, *, library:
   for p in [int(p) for p in plants][shard[0]::shard[1]]:
     if p in done:
       continue
+    if deadline is not None and time.time() > deadline:
+      break
     ps = sim.make_plant_sim(sim.make_plant(p, plant_config))
     runs = {f"{name}/{mode}": (make(p), mode) for name, make in schedulers.items()
             for mode in modes}

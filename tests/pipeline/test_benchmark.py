@@ -61,6 +61,13 @@ def test_modes_and_the_oracle(library, plant_sim):
   assert orc.mode == "oracle"
   assert all(a.outcome.picked for a in orc.attempts)           # it commits only successes
   assert orc.metrics["lost"] == 0 or orc.metrics["yield"] >= 1
+  assert all(a.target_error == 0.0 for a in orc.attempts)      # exact targets
+  noisy = pipeline.harvest_physical(plant_sim, library, "noisy_oracle", key=jax.random.key(1),
+                                    cfg=CFG)
+  assert noisy.mode == "noisy_oracle" and noisy.attempts
+  assert all(a.outcome.picked for a in noisy.attempts)
+  err = np.array([a.target_error for a in noisy.attempts])
+  assert (err > 0).all() and (err < 0.03).all()                # the detector's few mm
   with pytest.raises(ValueError, match="mode"):
     pipeline.harvest_physical(plant_sim, library, reverse, key=jax.random.key(1), mode="all")
   with pytest.raises(ValueError, match="ripe"):
