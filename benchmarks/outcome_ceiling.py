@@ -16,9 +16,10 @@ into exact targets and hindsight:
   python benchmarks/outcome_ceiling.py report --out DIR --with RUN_DIR ...
 
 ``report`` merges ``DIR`` with earlier benchmark runs of the same plants and keys (min-max,
-the depth rule, the oracle, a model) and applies the gap test
+the depth rule, the oracle, a model), keeps the plants every run has, and applies the gap test
 (:func:`jaxpick.reports.outcomes.gap_test`) to every run, writing ``DIR/ceiling.json`` and
-``DIR/ceiling.md``.
+``DIR/ceiling.md`` and ``DIR/ladder.png`` (every run's gain over min-max beside the oracle's
+gap).
 """
 
 from __future__ import annotations
@@ -69,21 +70,24 @@ def report(a):
   import numpy as np
 
   from jaxpick.pipeline import merge_plant_runs
-  from jaxpick.reports.outcomes import gap_test
+  from jaxpick.reports.outcomes import gap_test, plot_gap_ladder
   out = pathlib.Path(a.out)
   per = merge_plant_runs(*a.with_, out)       # the earlier runs first: min-max is checked
   mine = merge_plant_runs(out)
+  shared = set.intersection(*(set(v) for v in per.values()))   # every run on the same plants
+  per = {r: {p: m for p, m in v.items() if p in shared} for r, v in per.items()}
   old = merge_plant_runs(*a.with_).get("min_max/pick_one", {})
   new = mine.get("min_max/pick_one", {})
   both = sorted(set(old) & set(new))
   same = [p for p in both if all(new[p][k] == old[p][k] for k in
                                  ("yield", "ripe_damaged", "unripe_damaged", "lost"))]
   rep = {"min_max_check": {"plants": len(both), "identical": len(same)}, "runs": {}}
-  lines = ["| run | plants | yield - min-max | fraction of the oracle's gap | gain - gap/2 |"
+  lines = [f"Intervals: {100 * a.level:.2f} % (t over plants; the fraction: paired bootstrap).",
+           "", "| run | plants | yield - min-max | fraction of the oracle's gap | gain - gap/2 |"
            " ripe damaged - min-max |", "|---|---|---|---|---|---|"]
   ci = lambda c: f"{c['mean']:+.3f} [{c['lo']:+.3f}, {c['hi']:+.3f}]"  # noqa: E731
   for run in sorted(r for r in per if r not in ("min_max/pick_one", "oracle")):
-    g = gap_test(per, run=run)
+    g = gap_test(per, run=run, level=a.level)
     if not g["plants"]:
       continue
     rep["runs"][run] = g
@@ -91,6 +95,13 @@ def report(a):
     lines.append(f"| {run} | {g['plants']} | {ci(g['gain'])} | {g['fraction_closed']:.2f} "
                  f"[{lo:.2f}, {hi:.2f}] | {ci(g['excess'])} | {ci(g['ripe_damage_diff'])} |")
   y = {r: np.mean([m["yield"] for m in per[r].values()]) for r in per}
+  ladder = {r: rep["runs"][r]["gain"] for r in sorted(rep["runs"],
+                                                     key=lambda r: rep["runs"][r]["gain"]["mean"])}
+  if rep["runs"]:
+    g = next(iter(rep["runs"].values()))
+    ladder["oracle"] = g["gap"]
+    print("plot:", plot_gap_ladder(ladder, out / "ladder.png",
+                                   title=f"{len(shared)} benchmark plants, paired per plant"))
   md = "\n".join(lines) + (f"\n\nmin-max, run again beside the ceiling, gave identical "
                            f"metrics on {len(same)} of {len(both)} plants.\n")
   rep["mean_yield"] = y
@@ -117,6 +128,9 @@ def main(argv=None):
   r = sub.add_parser("report")
   r.add_argument("--out", required=True)
   r.add_argument("--with", dest="with_", nargs="+", required=True, metavar="RUN_DIR")
+  r.add_argument("--level", type=float, default=0.95,
+                 help="confidence of the intervals (e.g. 0.9833 for a third look at alpha "
+                      "0.05, Bonferroni)")
   a = ap.parse_args(argv)
   if a.cmd == "harvest" and not 0 <= a.shard[0] < a.shard[1]:
     ap.error(f"--shard: expected I N with 0 <= I < N, got {a.shard}")

@@ -16,7 +16,7 @@ import numpy as np
 
 
 def gap_test(per_plant: dict, run: str = "outcome/pick_one", base: str = "min_max/pick_one",
-             oracle: str = "oracle") -> dict:
+             oracle: str = "oracle", level: float = 0.95) -> dict:
   """The acceptance test: does ``run`` close at least half of the yield gap between ``base``
   and ``oracle``? Over the plants all three share:
 
@@ -27,14 +27,18 @@ def gap_test(per_plant: dict, run: str = "outcome/pick_one", base: str = "min_ma
   - ``fraction_closed``: gain / gap (point estimates); ``passes_point``: the mean gain is at
     least half the mean gap and the mean ripe damage is not higher;
   - ``ripe_damage_diff``: paired ``run - base`` of ripe berries damaged (must be <= 0).
+
+  ``level`` is the confidence of every interval (0.95; higher for a corrected test of a
+  hypothesis looked at more than once), the bootstrap's included.
   """
   from jaxpick.pipeline import mean_ci
   plants = sorted(set(per_plant[run]) & set(per_plant[base]) & set(per_plant[oracle]))
   y = lambda r: np.array([per_plant[r][p]["yield"] for p in plants], np.float64)  # noqa: E731
   d = lambda r: np.array([per_plant[r][p]["ripe_damaged"] for p in plants], np.float64)  # noqa
   gain, gap = y(run) - y(base), y(oracle) - y(base)
-  out = {"plants": len(plants), "gain": mean_ci(gain), "gap": mean_ci(gap),
-         "excess": mean_ci(gain - gap / 2), "ripe_damage_diff": mean_ci(d(run) - d(base))}
+  out = {"plants": len(plants), "level": level, "gain": mean_ci(gain, level),
+         "gap": mean_ci(gap, level), "excess": mean_ci(gain - gap / 2, level),
+         "ripe_damage_diff": mean_ci(d(run) - d(base), level)}
   out["fraction_closed"] = (out["gain"]["mean"] / out["gap"]["mean"]
                             if out["gap"]["mean"] else float("nan"))
   # Percentile bootstrap over plants (paired resampling, fixed seed) of the ratio of means.
@@ -42,7 +46,8 @@ def gap_test(per_plant: dict, run: str = "outcome/pick_one", base: str = "min_ma
   idx = rng.integers(0, len(plants), (10_000, len(plants)))
   num, den = gain[idx].mean(1), gap[idx].mean(1)
   ratio = np.where(den > 0, num / np.where(den > 0, den, 1.0), np.nan)
-  out["fraction_closed_ci"] = np.nanpercentile(ratio, [2.5, 97.5]).tolist()
+  tail = 50 * (1 - level)
+  out["fraction_closed_ci"] = np.nanpercentile(ratio, [tail, 100 - tail]).tolist()
   no_worse = out["ripe_damage_diff"]["mean"] <= 0
   out["passes"] = bool(out["excess"]["lo"] > 0 and no_worse)
   out["passes_point"] = bool(out["gain"]["mean"] >= out["gap"]["mean"] / 2 and no_worse)
@@ -139,7 +144,8 @@ def format_table(summary: dict, test: dict | None) -> str:
     lines += ["", f"{test['plants']} plants. Gain of the outcome scheduler over min-max: "
               f"{ci(test['gain'])}; oracle gap {ci(test['gap'])}; fraction closed "
               f"{test['fraction_closed']:.2f} [{test['fraction_closed_ci'][0]:.2f}, "
-              f"{test['fraction_closed_ci'][1]:.2f}] (bootstrap); gain - gap/2: {ci(test['excess'])}; ripe damage "
+              f"{test['fraction_closed_ci'][1]:.2f}] (bootstrap); gain - gap/2: "
+              f"{ci(test['excess'])}; ripe damage "
               f"vs min-max {ci(test['ripe_damage_diff'])}. Mean gain >= half the mean gap, damage "
               f"not higher: {'yes' if test['passes_point'] else 'no'}; with 95 % confidence "
               f"(gain - gap/2 CI above 0): {'yes' if test['passes'] else 'no'}."]
@@ -193,6 +199,36 @@ def plot_gains(rep: dict, path) -> str:
     ax.set_title(f"{part} ({summ[runs[0]]['n']} plants)", fontsize=9)
   axes[0][0].set_ylabel("yield - min-max (berries per plant)")
   axes[0][0].legend(fontsize=7, loc="upper left")
+  fig.tight_layout()
+  return _plots.save(fig, path, dpi=110)
+
+
+def plot_gap_ladder(gains: dict, path, *, oracle: str = "oracle",
+                    title: str = "") -> str:
+  """The oracle's yield gap over min-max, split by what each run knows: one bar per run
+  (``gains``: ``{run: mean_ci dict of yield - min-max per plant}``, in the order given),
+  smallest first, with half the ``oracle`` run's mean gap marked (the acceptance line of
+  :func:`gap_test`)."""
+  from jaxpick.reports import _plots
+  plt = _plots.plt()
+  runs = list(gains)
+  m = np.array([gains[r]["mean"] for r in runs])
+  err = np.array([[gains[r]["mean"] - gains[r]["lo"] for r in runs],
+                  [gains[r]["hi"] - gains[r]["mean"] for r in runs]])
+  fig, ax = plt.subplots(figsize=(1.3 * len(runs) + 1.5, 3.4))
+  cmap = plt.get_cmap("viridis")
+  ax.bar(range(len(runs)), m, yerr=err, capsize=4,
+         color=[cmap(i / max(1, len(runs) - 1)) for i in range(len(runs))])
+  names = {"nearest": "depth rule", "outcome": "outcome scorer",
+           "expected_oracle": "expected-outcome\noracle", "noisy_oracle": "noisy oracle"}
+  labels = [names.get(r.split("/")[0], r.split("/")[0].replace("_", " ")) for r in runs]
+  ax.set_xticks(range(len(runs)), labels, rotation=20, ha="right", fontsize=8)
+  if oracle in gains:
+    ax.axhline(gains[oracle]["mean"] / 2, ls="--", c="k", lw=1, label="half the oracle gap")
+    ax.legend(fontsize=7, loc="upper left")
+  ax.axhline(0, c="0.5", lw=0.8)
+  ax.set_ylabel("yield - min-max (berries per plant)")
+  ax.set_title(title, fontsize=9)
   fig.tight_layout()
   return _plots.save(fig, path, dpi=110)
 
