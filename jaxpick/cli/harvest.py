@@ -7,7 +7,7 @@ Usage (``jaxpick-harvest`` or ``python scripts/harvest.py``):
       [--view look_at|home] [--backend auto|mjx|mujoco] [--dense]
   jaxpick-harvest --benchmark [--out runs/benchmark] [--plants 100]
       [--shard I N] [--report-only] [--gat runs/gat] [--schedulers ...] [--bruise-force 1.5]
-      [--dense] [--no-oracle]
+      [--dense] [--no-oracle] [--retries 0]
   jaxpick-harvest --benchmark --outcome runs/outcome [--schedulers min_max] [--no-oracle]
       [--out runs/benchmark_outcome] [--pair runs/benchmark] [--shard I N] [--report-only]
 
@@ -69,6 +69,9 @@ def _parser():
                   help="benchmark: contact force (N) above which a berry is damaged "
                        "(default: jaxpick.sim.PickModel's)")
   ap.add_argument("--no-oracle", action="store_true", help="benchmark: leave the oracle out")
+  ap.add_argument("--retries", type=nonnegative_int,
+                  help="benchmark: times a scheduler's harvest may try a missed berry again "
+                       "(default 0, the benchmark's protocol)")
   ap.add_argument("--outcome",
                   help="benchmark: a trained outcome-scorer work dir (jaxpick-outcomes train)")
   ap.add_argument("--no-outcome-run", action="store_true",
@@ -147,7 +150,8 @@ def _benchmark(a, ap, record):
     gat = "runs/gat"
   if gat is not None and not pathlib.Path(gat).is_dir():
     ap.error(f"--gat: {gat} is not a folder (a jaxpick-train work dir)")
-  cfg = BenchmarkConfig(pixel_noise=a.pixel_noise, depth_noise=a.depth_noise)
+  cfg = BenchmarkConfig(pixel_noise=a.pixel_noise, depth_noise=a.depth_noise,
+                        retries=a.retries)
   if a.bruise_force is not None:
     cfg = dataclasses.replace(cfg, pick=dataclasses.replace(sim.PickModel(),
                                                             bruise_force=a.bruise_force))
@@ -189,7 +193,8 @@ def _outcome_benchmark(a, ap, record):
       fns[n] = ((lambda p: pipeline.random_scheduler(p)) if n == "random" else
                 (lambda p, h=pipeline.nearest_scheduler(): h) if n == "nearest" else
                 (lambda p, h=pipeline.heuristic_scheduler(n): h))
-    cfg = pipeline.BenchmarkConfig(pixel_noise=a.pixel_noise, depth_noise=a.depth_noise)
+    cfg = pipeline.BenchmarkConfig(pixel_noise=a.pixel_noise, depth_noise=a.depth_noise,
+                                   retries=a.retries)
     pipeline.harvest_plants(out, range(a.plants or 100), fns, library=library,
                             oracle=not a.no_oracle, cfg=cfg, seed=a.seed, shard=tuple(a.shard),
                             progress=lambda s: print(s, flush=True))

@@ -59,6 +59,9 @@ class BenchmarkConfig:
       on an accelerator for batches of at least ``sim.MJX_MIN_BATCH``, else MuJoCo C).
     clearance_cap: m; clearances above it count as equal when choosing a sample (then the
       closest to the goal wins).
+    retries: how many more times a scheduler's harvest may try a berry it missed (not
+      picked, still on the plant), as a robot that sees its gripper come back empty would.
+      0, the benchmark's protocol, never tries a berry twice.
   """
   num_samples: int = 8
   num_steps: int = 150
@@ -70,6 +73,12 @@ class BenchmarkConfig:
   oracle_samples: int = 1
   backend: str = "auto"
   clearance_cap: float = 0.01
+  retries: int = 0
+
+  def __post_init__(self):
+    if not (isinstance(self.retries, int) and self.retries >= 0):
+      raise ValueError(f"BenchmarkConfig: retries must be an integer >= 0, got "
+                       f"{self.retries!r}")
 
   @property
   def total_steps(self) -> int:
@@ -187,13 +196,16 @@ def harvest_physical(plant_sim: sim.PlantSim, library: ProMPLibrary, scheduler, 
   ripe = plant.ripe
   home = np.asarray(sim.HOME_Q, np.float64)
   state = sim.initial_state(plant_sim)
-  tried = np.zeros(plant.n_berries, bool)
+  tries = np.zeros(plant.n_berries, np.int64)
+
+  def spent():   # berries the harvest will not try again (the camera labels them unripe)
+    return tries > cfg.retries
 
   def look(state):
     scene = sim.plant_scene(plant_sim, state)
-    left = state.present & ripe & ~tried
+    left = state.present & ripe & ~spent()
     q_view = view_configuration(scene.berries[left if left.any() else state.present], home)
-    return scene, observe(scene, present=state.present, ripe=ripe & ~tried, q_view=q_view,
+    return scene, observe(scene, present=state.present, ripe=ripe & ~spent(), q_view=q_view,
                           camera=camera)
 
   def order_of(obs, scene, state):
@@ -215,11 +227,11 @@ def harvest_physical(plant_sim: sim.PlantSim, library: ProMPLibrary, scheduler, 
       k = jax.random.fold_in(jax.random.fold_in(key, 10_000 + r), 0)
       first_targets[int(det)] = _target(obs, det, k, cfg, camera)
   attempts, trajs, n_exec = [], [], 0
-  for attempt in range(int(ripe.sum())):
+  for attempt in range(int(ripe.sum()) * (1 + cfg.retries)):
     if mode == "pick_one" and attempt > 0:
       scene, obs = look(state)
       queue = order_of(obs, scene, state)
-    while queue and (tried[obs.berry_index[queue[0]]]
+    while queue and (spent()[obs.berry_index[queue[0]]]
                      or not state.present[obs.berry_index[queue[0]]]):
       queue.pop(0)
     if not queue:
@@ -230,7 +242,7 @@ def harvest_physical(plant_sim: sim.PlantSim, library: ProMPLibrary, scheduler, 
     target = first_targets[det] if mode == "pick_all" else _target(obs, det, k_det, cfg, camera)
     full, clr = plan_pick(library, target, obs.q_view, scene, state.present, berry,
                           key=k_reach, cfg=cfg)
-    tried[berry] = True
+    tries[berry] += 1
     err = float(np.linalg.norm(target - sim.rest_geometry(plant_sim, state)["centres"][berry]))
     if len(full) == 0:
       attempts.append(PickAttempt(attempt, berry, err, float("nan"), None))
@@ -240,6 +252,8 @@ def harvest_physical(plant_sim: sim.PlantSim, library: ProMPLibrary, scheduler, 
     n_exec += 1
     attempts.append(PickAttempt(attempt, berry, err, float(clr[0]), out))
     trajs.append(full[0])
+    if mode == "pick_all" and state.present[berry] and not spent()[berry]:
+      queue.append(det)   # a miss, tried again after the rest of the first view's order
   return PhysHarvest(mode=mode, attempts=attempts, state=state,
                      metrics=_metrics(plant, state, n_exec, cfg, len(attempts),
                                       time.perf_counter() - t0),

@@ -75,6 +75,39 @@ def test_modes_and_the_oracle(library, plant_sim):
                               key=jax.random.key(1), cfg=CFG)
 
 
+def test_retries_try_a_missed_berry_again(library, plant_sim, monkeypatch):
+  """With retries=1 a berry whose first reach missed (the plant unchanged) is scheduled and
+  tried once more; with 0, the benchmark's protocol, never. Pick-All re-queues the miss."""
+  real = pipeline._benchmark.sim.reach_outcome
+  seen = []
+
+  def first_misses(ps, state, trace, row, berry, pick):
+    out, new = real(ps, state, trace, row, berry, pick)
+    seen.append(berry)
+    if seen.count(berry) == 1:   # a miss that leaves the plant as it was
+      return dataclasses.replace(out, picked=False, target_damaged=False, newly_damaged=(),
+                                 newly_lost=()), state
+    return out, new
+
+  monkeypatch.setattr(pipeline._benchmark.sim, "reach_outcome", first_misses)
+  mm = pipeline.heuristic_scheduler("min_max")
+  for mode in ("pick_one", "pick_all"):
+    seen.clear()
+    h0 = pipeline.harvest_physical(plant_sim, library, mm, key=jax.random.key(2), cfg=CFG,
+                                   mode=mode)
+    tried = [a.berry for a in h0.attempts if a.outcome is not None]
+    assert h0.metrics["yield"] == 0 and len(tried) == len(set(tried)) >= 1
+    seen.clear()
+    h1 = pipeline.harvest_physical(plant_sim, library, mm, key=jax.random.key(2), mode=mode,
+                                   cfg=dataclasses.replace(CFG, retries=1))
+    tried1 = [a.berry for a in h1.attempts if a.outcome is not None]
+    assert all(tried1.count(b) == 2 for b in set(tried1)), (mode, tried1)
+    assert h1.metrics["attempts"] == len(h1.attempts) <= 2 * plant_sim.plant.ripe.sum()
+    assert h1.metrics["yield"] >= 1
+  with pytest.raises(ValueError, match="retries"):
+    pipeline.BenchmarkConfig(retries=-1)
+
+
 def test_mean_ci_and_paired_differences_against_scipy():
   rng = np.random.default_rng(0)
   x = rng.normal(2.0, 1.0, 30)
