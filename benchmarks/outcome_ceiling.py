@@ -100,13 +100,14 @@ def report(a):
   if rep["runs"]:
     g = next(iter(rep["runs"].values()))
     ladder["oracle"] = g["gap"]
-    print("plot:", plot_gap_ladder(ladder, out / "ladder.png",
+    png = out / ("ladder.png" if a.tag == "ceiling" else f"{a.tag}_ladder.png")
+    print("plot:", plot_gap_ladder(ladder, png,
                                    title=f"{len(shared)} benchmark plants, paired per plant"))
   md = "\n".join(lines) + (f"\n\nmin-max, run again beside the ceiling, gave identical "
                            f"metrics on {len(same)} of {len(both)} plants.\n")
   rep["mean_yield"] = y
-  (out / "ceiling.json").write_text(json.dumps(rep, indent=1))
-  (out / "ceiling.md").write_text(md)
+  (out / f"{a.tag}.json").write_text(json.dumps(rep, indent=1))
+  (out / f"{a.tag}.md").write_text(md)
   print(md)
 
 
@@ -128,6 +129,8 @@ def main(argv=None):
   r = sub.add_parser("report")
   r.add_argument("--out", required=True)
   r.add_argument("--with", dest="with_", nargs="+", required=True, metavar="RUN_DIR")
+  r.add_argument("--tag", default="ceiling",
+                 help="stem of the files written (<tag>.json, <tag>.md)")
   r.add_argument("--level", type=float, default=0.95,
                  help="confidence of the intervals (e.g. 0.9833 for a third look at alpha "
                       "0.05, Bonferroni)")
