@@ -66,46 +66,63 @@ def harvest(a):
           + f", {oracle.rollouts} roll-outs ({time.perf_counter() - t0:.1f} s)", flush=True)
 
 
+def _ci(c) -> str:
+  return f"{c['mean']:+.3f} [{c['lo']:+.3f}, {c['hi']:+.3f}]"
+
+
 def report(a):
   import numpy as np
 
-  from jaxpick.pipeline import merge_plant_runs
+  from jaxpick.pipeline import mean_ci, merge_plant_runs
   from jaxpick.reports.outcomes import gap_test, plot_gap_ladder
   out = pathlib.Path(a.out)
+  mine, earlier = merge_plant_runs(out), merge_plant_runs(*a.with_)
+  clash = sorted((set(mine) & set(earlier)) - {"min_max/pick_one"})
+  if clash:   # one name, two settings (e.g. retries, roll-outs): merging would hide one
+    raise SystemExit(f"report: runs {clash} are in {out} and in --with; give them one "
+                     "folder each")
+  if not mine:
+    raise SystemExit(f"report: no plant lines (*.jsonl with runs) in {out}")
   per = merge_plant_runs(*a.with_, out)       # the earlier runs first: min-max is checked
-  mine = merge_plant_runs(out)
   shared = set.intersection(*(set(v) for v in per.values()))   # every run on the same plants
+  if not shared:
+    raise SystemExit(f"report: no plant has every run of {sorted(per)}")
   per = {r: {p: m for p, m in v.items() if p in shared} for r, v in per.items()}
-  old = merge_plant_runs(*a.with_).get("min_max/pick_one", {})
+  old = earlier.get("min_max/pick_one", {})
   new = mine.get("min_max/pick_one", {})
   both = sorted(set(old) & set(new))
   same = [p for p in both if all(new[p][k] == old[p][k] for k in
                                  ("yield", "ripe_damaged", "unripe_damaged", "lost"))]
-  rep = {"min_max_check": {"plants": len(both), "identical": len(same)}, "runs": {}}
-  lines = [f"Intervals: {100 * a.level:.2f} % (t over plants; the fraction: paired bootstrap).",
-           "", "| run | plants | yield - min-max | fraction of the oracle's gap | gain - gap/2 |"
+  rep = {"plants": sorted(shared), "level": a.level,
+         "min_max_check": {"plants": len(both), "identical": len(same)}, "runs": {}}
+  lines = [f"{len(shared)} plants. Intervals: {100 * a.level:.2f} % (t over plants; the "
+           "fraction: paired bootstrap).", "",
+           "| run | plants | yield - min-max | fraction of the oracle's gap | gain - gap/2 |"
            " ripe damaged - min-max |", "|---|---|---|---|---|---|"]
-  ci = lambda c: f"{c['mean']:+.3f} [{c['lo']:+.3f}, {c['hi']:+.3f}]"  # noqa: E731
   for run in sorted(r for r in per if r not in ("min_max/pick_one", "oracle")):
     g = gap_test(per, run=run, level=a.level)
-    if not g["plants"]:
-      continue
     rep["runs"][run] = g
     lo, hi = g["fraction_closed_ci"]
-    lines.append(f"| {run} | {g['plants']} | {ci(g['gain'])} | {g['fraction_closed']:.2f} "
-                 f"[{lo:.2f}, {hi:.2f}] | {ci(g['excess'])} | {ci(g['ripe_damage_diff'])} |")
-  y = {r: np.mean([m["yield"] for m in per[r].values()]) for r in per}
-  ladder = {r: rep["runs"][r]["gain"] for r in sorted(rep["runs"],
-                                                     key=lambda r: rep["runs"][r]["gain"]["mean"])}
+    lines.append(f"| {run} | {g['plants']} | {_ci(g['gain'])} | {g['fraction_closed']:.2f} "
+                 f"[{lo:.2f}, {hi:.2f}] | {_ci(g['excess'])} | {_ci(g['ripe_damage_diff'])} |")
+  # The rungs: runs by mean gain, then the oracle, each paired with the one below it.
+  rungs = ["min_max/pick_one", *sorted(rep["runs"], key=lambda r: rep["runs"][r]["gain"]["mean"]),
+           "oracle"]
+  y = {r: np.array([per[r][p]["yield"] for p in sorted(shared)], np.float64) for r in rungs}
+  rep["rungs"] = [{"from": lo, "to": hi, "diff": mean_ci(y[hi] - y[lo], a.level)}
+                  for lo, hi in zip(rungs, rungs[1:])]
+  lines += ["", "| step | yield difference, paired |", "|---|---|"]
+  lines += [f"| {r['from']} -> {r['to']} | {_ci(r['diff'])} |" for r in rep["rungs"]]
   if rep["runs"]:
-    g = next(iter(rep["runs"].values()))
-    ladder["oracle"] = g["gap"]
+    ladder = {r: rep["runs"][r]["gain"] for r in rungs[1:-1]}
+    ladder["oracle"] = next(iter(rep["runs"].values()))["gap"]
     png = out / ("ladder.png" if a.tag == "ceiling" else f"{a.tag}_ladder.png")
     print("plot:", plot_gap_ladder(ladder, png,
                                    title=f"{len(shared)} benchmark plants, paired per plant"))
-  md = "\n".join(lines) + (f"\n\nmin-max, run again beside the ceiling, gave identical "
-                           f"metrics on {len(same)} of {len(both)} plants.\n")
-  rep["mean_yield"] = y
+  md = "\n".join(lines) + (f"\n\nmin-max, run again in {out}, gave identical metrics on "
+                           f"{len(same)} of {len(both)} plants.\n")
+  rep["mean_yield"] = {r: float(np.mean([m["yield"] for m in v.values()]))
+                       for r, v in per.items()}
   (out / f"{a.tag}.json").write_text(json.dumps(rep, indent=1))
   (out / f"{a.tag}.md").write_text(md)
   print(md)

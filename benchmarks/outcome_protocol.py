@@ -6,8 +6,9 @@ Three phases, each a separate invocation so that many processes can share one ph
   python benchmarks/outcome_protocol.py validate --out DIR --candidates NAME=RUN ... \
       [--plants 100] [--shard I N]
   python benchmarks/outcome_protocol.py select --out DIR
-  python benchmarks/outcome_protocol.py test --out DIR [--plants 300] [--shard I N]
-  python benchmarks/outcome_protocol.py report --out DIR
+  python benchmarks/outcome_protocol.py test --out DIR [--plants 300] [--shard I N] \
+      [--start 0] [--time-limit S]
+  python benchmarks/outcome_protocol.py report --out DIR [--level 0.95]
 
 - ``validate`` harvests the validation plants (seeds ``OUTCOME_VALIDATION_SEEDS + i``, disjoint
   from the training labels and from the benchmark) with min-max, the depth rule and every
@@ -21,7 +22,8 @@ Three phases, each a separate invocation so that many processes can share one ph
   into ``DIR/test/``; it refuses to run without ``selected.json``. With ``--reuse DIR ...``
   (earlier runs of the same plants and keys), plants whose baselines are there get only the
   model and min-max; ``report`` then checks that min-max reproduced them. ``--time-limit``
-  stops starting plants, so each shard keeps a prefix of its plants.
+  stops starting plants, so each shard keeps a prefix of its plants (with ``--reuse``, a
+  prefix of each of its two plant lists).
 - ``report`` writes ``DIR/report.json``, ``DIR/table.md`` and ``DIR/gains.png``: the
   validation table, the selection, and the gap test (``jaxpick.reports.outcomes.gap_test``)
   on all test plants and on the subsets 0..99 (the benchmark's standard plants, seen by
@@ -148,7 +150,8 @@ def report(a):
   out = pathlib.Path(a.out)
   fresh = merge_plant_runs(out / "test")
   per = merge_plant_runs(out / "test", *a.reuse)     # this protocol's own runs first
-  rep, md = protocol_report(json.loads((out / "selected.json").read_text()), per)
+  rep, md = protocol_report(json.loads((out / "selected.json").read_text()), per,
+                            level=a.level)
   if a.reuse:   # the reused baselines must be what this code gives: min-max was run again
     old = merge_plant_runs(*a.reuse).get("min_max/pick_one", {})
     new = {p: m for p, m in fresh.get("min_max/pick_one", {}).items() if p in old}
@@ -182,6 +185,10 @@ def main(argv=None):
       p.add_argument("--time-limit", type=float, default=None, metavar="S",
                      help="start no new plant after S seconds (each shard keeps a prefix "
                           "of its plants)")
+    if name == "report":
+      p.add_argument("--level", type=float, default=0.95,
+                     help="confidence of the gap test (e.g. 0.9833: a third look at alpha "
+                          "0.05, Bonferroni)")
     if name in ("test", "report"):
       p.add_argument("--reuse", nargs="*", default=[], metavar="DIR",
                      help="earlier benchmark runs of the same plants and keys: plants with "

@@ -50,3 +50,22 @@ def test_ceiling_report_pairs_on_shared_plants(tmp_path):
   md = (new / "ceiling.md").read_text()
   assert "expected_oracle/pick_one | 8 |" in md and "7 of 8 plants" in md
   assert (new / "ladder.png").stat().st_size > 1000
+  # the rungs: min-max -> model (1.5) -> ceiling (2.0) -> oracle (2.0), paired
+  steps = {(r["from"], r["to"]): r["diff"]["mean"] for r in rep["rungs"]}
+  assert steps == pytest.approx({("min_max/pick_one", "outcome/pick_one"): 1.5,
+                                 ("outcome/pick_one", "expected_oracle/pick_one"): 0.5,
+                                 ("expected_oracle/pick_one", "oracle"): 0.0})
+
+
+def test_ceiling_report_refuses_a_run_in_two_folders(tmp_path):
+  """The same run name in --out and --with (say, one with retries and one without) would
+  hide one of them when merged: refused, naming the run."""
+  old, new = tmp_path / "old", tmp_path / "new"
+  line = {"plant": 0, "runs": {"min_max/pick_one": _m(1), "oracle": _m(3),
+                               "nearest/pick_one": _m(2)}}
+  _write(old / "runs_0of1.jsonl", [line])
+  _write(new / "runs_0of1.jsonl", [line])
+  with pytest.raises(SystemExit, match="nearest/pick_one"):
+    _script().main(["report", "--out", str(new), "--with", str(old)])
+  with pytest.raises(SystemExit, match="no plant lines"):
+    _script().main(["report", "--out", str(tmp_path / "empty"), "--with", str(old)])

@@ -51,7 +51,10 @@ def test_pipeline_surface():
   p = jaxpick.pipeline
   for name in ("observe", "Observation", "view_configuration", "fit_library", "ProMPLibrary",
                "plan_reach", "ReachPlan", "pregrasp_goal", "harvest", "HarvestResult",
-               "PickRecord", "compare_modes", "heuristic_scheduler", "gat_scheduler", "MODES"):
+               "PickRecord", "compare_modes", "heuristic_scheduler", "gat_scheduler", "MODES",
+               "harvest_physical", "harvest_plant", "harvest_plants", "BenchmarkConfig",
+               "label_plant", "rollout_candidates", "ExpectedOutcomeOracle",
+               "nearest_scheduler"):
     assert hasattr(p, name), name
     assert name in p.__all__, name
   assert set(p.MODES) == {"pick_one", "pick_all"}

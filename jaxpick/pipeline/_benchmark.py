@@ -9,6 +9,9 @@ the robot believes in -> executed in physics against the real plant, contacts on
 pushed berries stay moved).
 
 * **Pick-One** re-observes the disturbed plant before every pick and re-schedules.
+* A berry is tried once; with ``BenchmarkConfig.retries`` a missed one (still on the plant)
+  may be tried again, when the scheduler puts it first (Pick-One) or after the rest of the
+  first view's order (Pick-All).
 * **Pick-All** observes and schedules once, and keeps the targets and the plant geometry of
   that first view: where the berries have moved since, its reaches aim at the old positions.
 * **Oracle**: before each pick it plans a reach to every remaining ripe berry from the true
@@ -60,8 +63,10 @@ class BenchmarkConfig:
     clearance_cap: m; clearances above it count as equal when choosing a sample (then the
       closest to the goal wins).
     retries: how many more times a scheduler's harvest may try a berry it missed (not
-      picked, still on the plant), as a robot that sees its gripper come back empty would.
-      0, the benchmark's protocol, never tries a berry twice.
+      picked, still on the plant; a reach with no feasible plan counts as a try), as a
+      robot that sees its gripper come back empty would. A bruised berry that was not picked
+      may be tried again too: the camera cannot see a bruise. 0, the benchmark's protocol,
+      never tries a berry twice.
   """
   num_samples: int = 8
   num_steps: int = 150
@@ -76,7 +81,7 @@ class BenchmarkConfig:
   retries: int = 0
 
   def __post_init__(self):
-    if not (isinstance(self.retries, int) and self.retries >= 0):
+    if isinstance(self.retries, bool) or not isinstance(self.retries, int) or self.retries < 0:
       raise ValueError(f"BenchmarkConfig: retries must be an integer >= 0, got "
                        f"{self.retries!r}")
 
@@ -176,6 +181,11 @@ def harvest_physical(plant_sim: sim.PlantSim, library: ProMPLibrary, scheduler, 
   """Harvests one physical plant with a scheduler (``mode`` ``"pick_one"`` / ``"pick_all"``)
   or the oracle (``scheduler="oracle"`` or ``"noisy_oracle"``). See the module docstring.
 
+  A scheduler is ``scene -> ripe detections, best first``. One with a true ``privileged``
+  attribute (a measuring stick such as :class:`jaxpick.pipeline.ExpectedOutcomeOracle`) is
+  called as ``scheduler(scene, obs=Observation, scene3d=PlantScene, state=PlantState)``: it
+  also sees the true plant.
+
   With ``cfg.backend="mjx"`` the reaches run in MJX through ``mjx_fn``
   (:func:`jaxpick.sim.make_mjx_executor` of this plant, built here when None; it compiles per
   batch shape, so the oracle's shrinking batches compile again). MuJoCo C is the default and
@@ -246,12 +256,12 @@ def harvest_physical(plant_sim: sim.PlantSim, library: ProMPLibrary, scheduler, 
     err = float(np.linalg.norm(target - sim.rest_geometry(plant_sim, state)["centres"][berry]))
     if len(full) == 0:
       attempts.append(PickAttempt(attempt, berry, err, float("nan"), None))
-      continue
-    trace = sim.execute(plant_sim, state, full[:1], backend=cfg.backend, mjx_fn=mjx_fn)
-    out, state = sim.reach_outcome(plant_sim, state, trace, 0, berry, cfg.pick)
-    n_exec += 1
-    attempts.append(PickAttempt(attempt, berry, err, float(clr[0]), out))
-    trajs.append(full[0])
+    else:
+      trace = sim.execute(plant_sim, state, full[:1], backend=cfg.backend, mjx_fn=mjx_fn)
+      out, state = sim.reach_outcome(plant_sim, state, trace, 0, berry, cfg.pick)
+      n_exec += 1
+      attempts.append(PickAttempt(attempt, berry, err, float(clr[0]), out))
+      trajs.append(full[0])
     if mode == "pick_all" and state.present[berry] and not spent()[berry]:
       queue.append(det)   # a miss, tried again after the rest of the first view's order
   return PhysHarvest(mode=mode, attempts=attempts, state=state,

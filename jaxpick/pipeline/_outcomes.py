@@ -48,10 +48,10 @@ import jax
 import numpy as np
 
 from jaxpick import sim
-from jaxpick.data import append_json_line, done_records, to_jsonable
+from jaxpick.data import Scene, append_json_line, done_records, to_jsonable
 from jaxpick.data.outcomes import RECORD_VERSION, candidate_value, scene_to_dict
 from jaxpick.pipeline._benchmark import BenchmarkConfig, _target, harvest_plant, plan_pick
-from jaxpick.pipeline._observe import observe, view_configuration
+from jaxpick.pipeline._observe import Observation, observe, view_configuration
 from jaxpick.pipeline._reach import ProMPLibrary
 
 TRAIN_SEEDS = 10_000
@@ -90,21 +90,35 @@ class OutcomeConfig:
                        f"{self.backend!r}")
 
 
+def _sample_key(step_key: jax.Array, berry: int, sample: int) -> jax.Array:
+  """Key of roll-out ``sample`` of plant berry ``berry`` within one step."""
+  return jax.random.fold_in(jax.random.fold_in(step_key, berry + 1), sample)
+
+
 def _rollout_key(root: jax.Array, step: int, berry: int, sample: int) -> jax.Array:
-  return jax.random.fold_in(jax.random.fold_in(jax.random.fold_in(root, step), berry + 1),
-                            sample)
+  """Key of a label generator's roll-out: the step key is ``fold_in(root, step)``."""
+  return _sample_key(jax.random.fold_in(root, step), berry, sample)
 
 
 def rollout_candidates(plant_sim: sim.PlantSim, library: ProMPLibrary, state: sim.PlantState,
-                       scene3d: sim.PlantScene, obs, dets, *, key: jax.Array,
-                       cfg: OutcomeConfig = OutcomeConfig(),
-                       camera: sim.CameraParams = sim.CameraParams(), mjx_fn=None):
+                       scene3d: sim.PlantScene, obs: Observation, dets: np.ndarray, *,
+                       key: jax.Array, cfg: OutcomeConfig = OutcomeConfig(),
+                       camera: sim.CameraParams = sim.CameraParams(),
+                       mjx_fn=None) -> tuple[list[dict], dict, int, int]:
   """Rolls out every candidate detection ``dets`` of one step ``cfg.num_samples`` times from
   ``state``, all in one :func:`jaxpick.sim.execute` batch (the benchmark's reach: noisy
   target, best-clearance ProMP sample, contacts on).
 
-  Roll-out ``k`` of berry ``b`` uses ``fold_in(fold_in(key, b + 1), k)`` (``key`` is the
-  step's key).
+  Args:
+    plant_sim, library: the compiled plant and the ProMP library.
+    state: the plant state every roll-out starts from.
+    scene3d: that state's geometry (:func:`jaxpick.sim.plant_scene`), for the clearance.
+    obs: the camera's view of it (:func:`jaxpick.pipeline.observe`).
+    dets: (c,) detection indices of ``obs`` to roll out.
+    key: the step's key; roll-out ``k`` of berry ``b`` uses ``fold_in(fold_in(key, b + 1),
+      k)``.
+    cfg: ``num_samples``, ``backend`` and the harvest settings ``bench``.
+    camera: the camera; mjx_fn: the plant's MJX executor (``cfg.backend == "mjx"``).
 
   Returns:
     ``(candidates, new_states, rollouts, physics_steps)``: one label dict per detection (the
@@ -118,8 +132,7 @@ def rollout_candidates(plant_sim: sim.PlantSim, library: ProMPLibrary, state: si
   for ci, det in enumerate(dets):
     berry = int(obs.berry_index[det])
     for k in range(cfg.num_samples):
-      k_det, k_reach = jax.random.split(
-          jax.random.fold_in(jax.random.fold_in(key, berry + 1), k))
+      k_det, k_reach = jax.random.split(_sample_key(key, berry, k))
       target = _target(obs, int(det), k_det, bc, camera)
       full, _ = plan_pick(library, target, obs.q_view, scene3d, state.present, berry,
                           key=k_reach, cfg=bc)
@@ -169,8 +182,12 @@ class ExpectedOutcomeOracle:
   orders the detections by the label value (:func:`jaxpick.data.outcomes.candidate_value`),
   ties by the depth rule. The harvest then executes the first as for any scheduler: with the
   scheduler's detector noise and its own ProMP draw, so the outcome is not known in advance.
+  ``cfg.bench`` must be the harvest's own :class:`jaxpick.pipeline.BenchmarkConfig` (noise,
+  samples), so that the roll-outs are the reach the harvest will make.
 
-  A scorer that predicted every label exactly would choose as this does. Unlike the
+  A scorer that predicted every label exactly would choose as this does, up to ties (the
+  outcome scorer breaks its ties by box position). It is greedy in a one-step value, so it
+  bounds such scorers, not every possible order. Unlike the
   benchmark's oracle (:func:`jaxpick.pipeline.harvest_physical` with ``"oracle"``), it sees
   no exact target and does not know which execution will succeed. It reads the simulator
   state, so it is a measuring stick, never a scheduler for a robot.
@@ -186,9 +203,12 @@ class ExpectedOutcomeOracle:
     self._step = 0
     self.rollouts = 0
 
-  def __call__(self, scene, *, obs, scene3d, state) -> np.ndarray:
+  def __call__(self, scene: Scene, *, obs: Observation, scene3d: sim.PlantScene,
+               state: sim.PlantState) -> np.ndarray:
+    """The ripe detections of ``obs`` (whose ``scene`` is ``scene``), best first."""
     from jaxpick.schedule import nearest_order
-    dets = np.flatnonzero(obs.scene.ripe)
+    scene = obs.scene
+    dets = np.flatnonzero(scene.ripe)
     if dets.size == 0:
       return dets.astype(np.int64)
     cands, _, n, _ = rollout_candidates(

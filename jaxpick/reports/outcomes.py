@@ -20,10 +20,11 @@ def gap_test(per_plant: dict, run: str = "outcome/pick_one", base: str = "min_ma
   """The acceptance test: does ``run`` close at least half of the yield gap between ``base``
   and ``oracle``? Over the plants all three share:
 
-  - ``gain``: mean and 95 % t-CI of ``run - base`` (paired);
+  - ``gain``: mean and t-CI (at ``level``) of ``run - base`` (paired);
   - ``gap``: the same of ``oracle - base``;
   - ``excess``: of ``(run - base) - (oracle - base) / 2`` per plant; the criterion holds when
-    its CI lies above 0 (``passes``), i.e. the gain exceeds half the gap with 95 % confidence;
+    its CI lies above 0 (``passes``), i.e. the gain exceeds half the gap with ``level``
+    confidence;
   - ``fraction_closed``: gain / gap (point estimates); ``passes_point``: the mean gain is at
     least half the mean gap and the mean ripe damage is not higher;
   - ``ripe_damage_diff``: paired ``run - base`` of ripe berries damaged (must be <= 0).
@@ -89,10 +90,11 @@ def select_candidate(per_plant: dict, names: Sequence[str], *, base: str = "min_
                          for r in summ}}
 
 
-def protocol_report(selected: dict, per_test: dict) -> tuple[dict, str]:
+def protocol_report(selected: dict, per_test: dict, level: float = 0.95) -> tuple[dict, str]:
   """The protocol's report: the validation table and choice (``selected``, from
   :func:`select_candidate` plus ``"run"``), and per subset of the test plants (all; 0..99,
-  the benchmark's standard plants; 100 and up) the summary and :func:`gap_test`.
+  the benchmark's standard plants; 100 and up) the summary and :func:`gap_test` at
+  ``level``.
 
   Returns:
     ``(report dict, Markdown)``.
@@ -106,8 +108,8 @@ def protocol_report(selected: dict, per_test: dict) -> tuple[dict, str]:
     if not all(sub.values()):
       continue
     summ = summarize(sub)
-    test = gap_test(sub) if {"outcome/pick_one", "min_max/pick_one", "oracle"} <= set(sub) \
-        else None
+    test = (gap_test(sub, level=level)
+            if {"outcome/pick_one", "min_max/pick_one", "oracle"} <= set(sub) else None)
     rep[name] = {"summary": summ, "gap_test": test}
     md += [f"### Test plants: {name} ({summ[next(iter(summ))]['n']} plants)", "",
            format_table(summ, test), ""]
@@ -129,7 +131,8 @@ def protocol_report(selected: dict, per_test: dict) -> tuple[dict, str]:
 
 def format_table(summary: dict, test: dict | None) -> str:
   """Markdown: per run yield, ripe damaged, unripe damaged, lost (mean [95 % CI] per plant),
-  and the paired yield difference against min-max Pick-One."""
+  and the paired yield difference against min-max Pick-One; then ``test`` (a
+  :func:`gap_test`, at its own level)."""
   def ci(c):
     return f"{c['mean']:.2f} [{c['lo']:.2f}, {c['hi']:.2f}]"
   lines = ["| run | yield | ripe damaged | unripe damaged | lost | yield - min-max |",
@@ -147,7 +150,8 @@ def format_table(summary: dict, test: dict | None) -> str:
               f"{test['fraction_closed_ci'][1]:.2f}] (bootstrap); gain - gap/2: "
               f"{ci(test['excess'])}; ripe damage "
               f"vs min-max {ci(test['ripe_damage_diff'])}. Mean gain >= half the mean gap, damage "
-              f"not higher: {'yes' if test['passes_point'] else 'no'}; with 95 % confidence "
+              f"not higher: {'yes' if test['passes_point'] else 'no'}; with "
+              f"{100 * test.get('level', 0.95):.2f} % confidence "
               f"(gain - gap/2 CI above 0): {'yes' if test['passes'] else 'no'}."]
   return "\n".join(lines)
 
@@ -206,8 +210,8 @@ def plot_gains(rep: dict, path) -> str:
 def plot_gap_ladder(gains: dict, path, *, oracle: str = "oracle",
                     title: str = "") -> str:
   """The oracle's yield gap over min-max, split by what each run knows: one bar per run
-  (``gains``: ``{run: mean_ci dict of yield - min-max per plant}``, in the order given),
-  smallest first, with half the ``oracle`` run's mean gap marked (the acceptance line of
+  (``gains``: ``{run: mean_ci dict of yield - min-max per plant}``, drawn in the order
+  given), with half the ``oracle`` run's mean gap marked (the acceptance line of
   :func:`gap_test`)."""
   from jaxpick.reports import _plots
   plt = _plots.plt()

@@ -102,6 +102,9 @@ def test_retries_try_a_missed_berry_again(library, plant_sim, monkeypatch):
                                    cfg=dataclasses.replace(CFG, retries=1))
     tried1 = [a.berry for a in h1.attempts if a.outcome is not None]
     assert all(tried1.count(b) == 2 for b in set(tried1)), (mode, tried1)
+    if mode == "pick_all":   # the misses come again after the whole first order
+      n = len(set(tried1))
+      assert tried1[:n] == tried1[n:]
     assert h1.metrics["attempts"] == len(h1.attempts) <= 2 * plant_sim.plant.ripe.sum()
     assert h1.metrics["yield"] >= 1
   with pytest.raises(ValueError, match="retries"):

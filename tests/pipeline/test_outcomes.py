@@ -159,4 +159,10 @@ def test_expected_outcome_oracle_orders_by_label_value(library):
   h = pipeline.harvest_physical(ps, library, Recording(ps, library, key=key, cfg=cfg),
                                 key=key)
   assert len(seen) >= h.metrics["attempts"] >= 1
-  assert seen[0].all()   # the first look is at the whole plant
+  present = np.ones(ps.plant.n_berries, bool)   # the plant each look should have seen
+  for i, a in enumerate(h.attempts[:len(seen)]):
+    np.testing.assert_array_equal(seen[i], present, err_msg=f"look {i}")
+    if a.outcome is not None:
+      present[list(a.outcome.newly_lost)] = False
+      if a.outcome.picked:
+        present[a.berry] = False

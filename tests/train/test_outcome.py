@@ -186,6 +186,13 @@ def test_gap_test_against_direct_computation():
   assert (t["excess"]["lo"], t["excess"]["hi"]) == pytest.approx((lo, hi))
   assert t["passes"] == bool(lo > 0)
   assert pipeline.mean_ci(out - mm)["mean"] == pytest.approx(t["gain"]["mean"])
+  # a corrected level: wider t-intervals and wider bootstrap tails
+  t3 = gap_test(per, level=0.9833)
+  lo3, hi3 = stats.t.interval(0.9833, len(d) - 1, loc=d.mean(), scale=stats.sem(d))
+  assert (t3["excess"]["lo"], t3["excess"]["hi"]) == pytest.approx((lo3, hi3))
+  assert t3["level"] == 0.9833 and lo3 < lo
+  assert t3["fraction_closed_ci"][0] <= t["fraction_closed_ci"][0]
+  assert t3["fraction_closed_ci"][1] >= t["fraction_closed_ci"][1]
 
 
 
