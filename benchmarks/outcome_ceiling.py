@@ -13,13 +13,16 @@ into exact targets and hindsight:
 
   python benchmarks/outcome_ceiling.py harvest --out DIR [--plants 300] [--shard I N] \
       [--samples 4] [--runs expected_oracle min_max]
-  python benchmarks/outcome_ceiling.py report --out DIR --with RUN_DIR ...
+  python benchmarks/outcome_ceiling.py report --out DIR --with RUN_DIR ... [--level 0.95] \
+      [--rename +r1] [--tag ceiling]
 
 ``report`` merges ``DIR`` with earlier benchmark runs of the same plants and keys (min-max,
 the depth rule, the oracle, a model), keeps the plants every run has, and applies the gap test
 (:func:`jaxpick.reports.outcomes.gap_test`) to every run, writing ``DIR/ceiling.json`` and
 ``DIR/ceiling.md`` and ``DIR/ladder.png`` (every run's gain over min-max beside the oracle's
-gap).
+gap), with the paired difference between neighbouring runs. A run name found in ``DIR`` and
+in ``--with`` is refused (the same name under two settings would hide one); ``--rename``
+suffixes ``DIR``'s runs instead, e.g. those of a harvest with ``--retries``.
 """
 
 from __future__ import annotations
@@ -66,6 +69,11 @@ def harvest(a):
           + f", {oracle.rollouts} roll-outs ({time.perf_counter() - t0:.1f} s)", flush=True)
 
 
+def _renamed(run: str, suffix: str) -> str:
+  name, sep, mode = run.partition("/")
+  return f"{name}{suffix}{sep}{mode}"
+
+
 def _ci(c) -> str:
   return f"{c['mean']:+.3f} [{c['lo']:+.3f}, {c['hi']:+.3f}]"
 
@@ -77,13 +85,16 @@ def report(a):
   from jaxpick.reports.outcomes import gap_test, plot_gap_ladder
   out = pathlib.Path(a.out)
   mine, earlier = merge_plant_runs(out), merge_plant_runs(*a.with_)
+  if a.rename:   # runs of other settings (e.g. --retries): "min_max/pick_one" -> "min_max+r1/..."
+    mine = {_renamed(r, a.rename): v for r, v in mine.items()}
   clash = sorted((set(mine) & set(earlier)) - {"min_max/pick_one"})
   if clash:   # one name, two settings (e.g. retries, roll-outs): merging would hide one
     raise SystemExit(f"report: runs {clash} are in {out} and in --with; give them one "
                      "folder each")
   if not mine:
     raise SystemExit(f"report: no plant lines (*.jsonl with runs) in {out}")
-  per = merge_plant_runs(*a.with_, out)       # the earlier runs first: min-max is checked
+  # per plant, an earlier run wins: the min-max of --out is only a check of it
+  per = {r: {**mine.get(r, {}), **earlier.get(r, {})} for r in {*mine, *earlier}}
   shared = set.intersection(*(set(v) for v in per.values()))   # every run on the same plants
   if not shared:
     raise SystemExit(f"report: no plant has every run of {sorted(per)}")
@@ -146,6 +157,10 @@ def main(argv=None):
   r = sub.add_parser("report")
   r.add_argument("--out", required=True)
   r.add_argument("--with", dest="with_", nargs="+", required=True, metavar="RUN_DIR")
+  r.add_argument("--rename", default="", metavar="SUFFIX",
+                 help="append SUFFIX to the scheduler name of every run in --out (runs made "
+                      "with other settings, e.g. '+r1' for --retries 1); min-max is then "
+                      "not checked against --with")
   r.add_argument("--tag", default="ceiling",
                  help="stem of the files written (<tag>.json, <tag>.md)")
   r.add_argument("--level", type=float, default=0.95,

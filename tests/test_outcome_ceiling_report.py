@@ -67,5 +67,11 @@ def test_ceiling_report_refuses_a_run_in_two_folders(tmp_path):
   _write(new / "runs_0of1.jsonl", [line])
   with pytest.raises(SystemExit, match="nearest/pick_one"):
     _script().main(["report", "--out", str(new), "--with", str(old)])
+  # renamed (another setting's runs), both stay: each paired with the earlier min-max
+  assert _script().main(["report", "--out", str(new), "--with", str(old), "--rename", "+r1"]) == 0
+  rep = json.loads((new / "ceiling.json").read_text())
+  assert {"nearest/pick_one", "nearest+r1/pick_one", "min_max+r1/pick_one"} <= set(rep["runs"])
+  assert rep["runs"]["nearest+r1/pick_one"]["gain"]["mean"] == pytest.approx(1.0)
+  assert rep["min_max_check"]["plants"] == 0
   with pytest.raises(SystemExit, match="no plant lines"):
     _script().main(["report", "--out", str(tmp_path / "empty"), "--with", str(old)])
