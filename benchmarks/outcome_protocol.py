@@ -7,7 +7,7 @@ Three phases, each a separate invocation so that many processes can share one ph
       [--plants 100] [--shard I N]
   python benchmarks/outcome_protocol.py select --out DIR
   python benchmarks/outcome_protocol.py test --out DIR [--plants 300] [--shard I N] \
-      [--start 0] [--time-limit S]
+      [--start 0] [--time-limit S] [--retries 0]
   python benchmarks/outcome_protocol.py report --out DIR [--level 0.95]
 
 - ``validate`` harvests the validation plants (seeds ``OUTCOME_VALIDATION_SEEDS + i``, disjoint
@@ -121,14 +121,15 @@ def test(a):
   plants = list(range(a.start, a.start + a.plants))
   deadline = None if a.time_limit is None else time.time() + a.time_limit
   reused = _reusable(a.reuse, plants)
+  cfg = pipeline.BenchmarkConfig(retries=a.retries)   # the oracle ignores retries
   if reused:   # baselines exist: harvest the model, and min-max again as a check of them
     pipeline.harvest_plants(out / "test", reused, {k: fns[k] for k in ("outcome", "min_max")},
                             library=library, oracle=False, seed=a.seed, shard=tuple(a.shard),
                             tag="model", progress=lambda s: print(s, flush=True),
-                            deadline=deadline)
+                            deadline=deadline, cfg=cfg)
   pipeline.harvest_plants(out / "test", [p for p in plants if p not in set(reused)], fns,
                           library=library, oracle=True, seed=a.seed, shard=tuple(a.shard),
-                          progress=lambda s: print(s, flush=True), deadline=deadline)
+                          progress=lambda s: print(s, flush=True), deadline=deadline, cfg=cfg)
 
 
 BASELINES = ("min_max/pick_one", "nearest/pick_one", "oracle")
@@ -182,6 +183,9 @@ def main(argv=None):
     if name == "test":
       p.add_argument("--start", type=int, default=0,
                      help="first test plant (plants start .. start + plants - 1)")
+      p.add_argument("--retries", type=int, default=0,
+                     help="BenchmarkConfig.retries of the schedulers' harvests (0: the "
+                          "benchmark's protocol; the oracle is unchanged)")
       p.add_argument("--time-limit", type=float, default=None, metavar="S",
                      help="start no new plant after S seconds (each shard keeps a prefix "
                           "of its plants)")
@@ -199,6 +203,8 @@ def main(argv=None):
   a = ap.parse_args(argv)
   if getattr(a, "shard", None) is not None and not 0 <= a.shard[0] < a.shard[1]:
     ap.error(f"--shard: expected I N with 0 <= I < N, got {a.shard}")
+  if getattr(a, "retries", 0) < 0:
+    ap.error(f"--retries: expected an integer >= 0, got {a.retries}")
   {"validate": validate, "select": select, "test": test, "report": report}[a.cmd](a)
   return 0
 
