@@ -238,6 +238,8 @@ def harvest_physical(plant_sim: sim.PlantSim, library: ProMPLibrary, scheduler, 
       first_targets[int(det)] = _target(obs, det, k, cfg, camera)
   attempts, trajs, n_exec = [], [], 0
   for attempt in range(int(ripe.sum()) * (1 + cfg.retries)):
+    if not (state.present & ripe & ~spent()).any():
+      break   # nothing left to try (with retries the loop bound is not the last pick)
     if mode == "pick_one" and attempt > 0:
       scene, obs = look(state)
       queue = order_of(obs, scene, state)
