@@ -88,9 +88,14 @@ def report(a):
   if a.rename:   # runs of other settings (e.g. --retries): "min_max/pick_one" -> "min_max+r1/..."
     mine = {_renamed(r, a.rename): v for r, v in mine.items()}
   clash = sorted((set(mine) & set(earlier)) - {"min_max/pick_one"})
-  if clash:   # one name, two settings (e.g. retries, roll-outs): merging would hide one
+  if a.pool:   # the same runs on other plants: the plant sets must not overlap
+    both_plants = sorted({p for r in clash for p in set(mine[r]) & set(earlier[r])})
+    if both_plants:
+      raise SystemExit(f"report --pool: plants {both_plants[:5]} have runs {clash} in {out} "
+                       "and in --with; pooling needs disjoint plants")
+  elif clash:   # one name, two settings (e.g. retries, roll-outs): merging would hide one
     raise SystemExit(f"report: runs {clash} are in {out} and in --with; give them one "
-                     "folder each")
+                     "folder each, or --pool them if they are the same runs on other plants")
   if not mine:
     raise SystemExit(f"report: no plant lines (*.jsonl with runs) in {out}")
   # per plant, an earlier run wins: the min-max of --out is only a check of it
@@ -161,6 +166,9 @@ def main(argv=None):
                  help="append SUFFIX to the scheduler name of every run in --out (runs made "
                       "with other settings, e.g. '+r1' for --retries 1); min-max is then "
                       "not checked against --with")
+  r.add_argument("--pool", action="store_true",
+                 help="the runs of --out are the same runs as in --with on other plants: "
+                      "pool them (the plant sets must be disjoint)")
   r.add_argument("--tag", default="ceiling",
                  help="stem of the files written (<tag>.json, <tag>.md)")
   r.add_argument("--level", type=float, default=0.95,

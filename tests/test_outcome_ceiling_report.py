@@ -67,6 +67,12 @@ def test_ceiling_report_refuses_a_run_in_two_folders(tmp_path):
   _write(new / "runs_0of1.jsonl", [line])
   with pytest.raises(SystemExit, match="nearest/pick_one"):
     _script().main(["report", "--out", str(new), "--with", str(old)])
+  with pytest.raises(SystemExit, match="disjoint"):   # pooling the same plant twice
+    _script().main(["report", "--out", str(new), "--with", str(old), "--pool"])
+  more = tmp_path / "more"
+  _write(more / "runs_0of1.jsonl", [{**line, "plant": 1}])
+  assert _script().main(["report", "--out", str(more), "--with", str(old), "--pool"]) == 0
+  assert json.loads((more / "ceiling.json").read_text())["plants"] == [0, 1]
   # renamed (another setting's runs), both stay: each paired with the earlier min-max
   assert _script().main(["report", "--out", str(new), "--with", str(old), "--rename", "+r1"]) == 0
   rep = json.loads((new / "ceiling.json").read_text())
