@@ -82,7 +82,7 @@ def report(a):
   import numpy as np
 
   from jaxpick.pipeline import mean_ci, merge_plant_runs
-  from jaxpick.reports.outcomes import gap_test, plot_gap_ladder
+  from jaxpick.reports.outcomes import gap_test, plot_gap_ladder, reproduced
   out = pathlib.Path(a.out)
   mine, earlier = merge_plant_runs(out), merge_plant_runs(*a.with_)
   if a.rename:   # runs of other settings (e.g. --retries): "min_max/pick_one" -> "min_max+r1/..."
@@ -104,11 +104,7 @@ def report(a):
   if not shared:
     raise SystemExit(f"report: no plant has every run of {sorted(per)}")
   per = {r: {p: m for p, m in v.items() if p in shared} for r, v in per.items()}
-  old = earlier.get("min_max/pick_one", {})
-  new = mine.get("min_max/pick_one", {})
-  both = sorted(set(old) & set(new))
-  same = [p for p in both if all(new[p][k] == old[p][k] for k in
-                                 ("yield", "ripe_damaged", "unripe_damaged", "lost"))]
+  both, same = reproduced(earlier.get("min_max/pick_one", {}), mine.get("min_max/pick_one", {}))
   rep = {"plants": sorted(shared), "level": a.level,
          "min_max_check": {"plants": len(both), "identical": len(same)}, "runs": {}}
   lines = [f"{len(shared)} plants. Intervals: {100 * a.level:.2f} % (t over plants; the "

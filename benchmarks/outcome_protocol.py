@@ -147,21 +147,19 @@ def _reusable(dirs, plants) -> list:
 
 def report(a):
   from jaxpick.pipeline import merge_plant_runs
-  from jaxpick.reports.outcomes import protocol_report
+  from jaxpick.reports.outcomes import protocol_report, reproduced
   out = pathlib.Path(a.out)
   fresh = merge_plant_runs(out / "test")
   per = merge_plant_runs(out / "test", *a.reuse)     # this protocol's own runs first
   rep, md = protocol_report(json.loads((out / "selected.json").read_text()), per,
                             level=a.level)
   if a.reuse:   # the reused baselines must be what this code gives: min-max was run again
-    old = merge_plant_runs(*a.reuse).get("min_max/pick_one", {})
-    new = {p: m for p, m in fresh.get("min_max/pick_one", {}).items() if p in old}
-    same = [p for p, m in new.items() if all(m[k] == old[p][k] for k in
-                                             ("yield", "ripe_damaged", "unripe_damaged", "lost"))]
-    rep["reuse"] = {"dirs": [str(d) for d in a.reuse], "min_max_rerun": len(new),
+    both, same = reproduced(merge_plant_runs(*a.reuse).get("min_max/pick_one", {}),
+                            fresh.get("min_max/pick_one", {}))
+    rep["reuse"] = {"dirs": [str(d) for d in a.reuse], "min_max_rerun": len(both),
                     "min_max_identical": len(same)}
-    md += (f"\nBaselines of {len(new)} plants were reused from {', '.join(map(str, a.reuse))}; "
-           f"min-max, run again on them, gave identical metrics on {len(same)} of {len(new)}.\n")
+    md += (f"\nBaselines of {len(both)} plants were reused from {', '.join(map(str, a.reuse))}; "
+           f"min-max, run again on them, gave identical metrics on {len(same)} of {len(both)}.\n")
   (out / "report.json").write_text(json.dumps(rep, indent=1))
   (out / "table.md").write_text(md + "\n")
   print(md)

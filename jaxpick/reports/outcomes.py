@@ -58,6 +58,18 @@ def gap_test(per_plant: dict, run: str = "outcome/pick_one", base: str = "min_ma
 SELECTION_RULE = "largest mean validation yield; ties: fewer ripe damaged, then name"
 
 
+REPRODUCED = ("yield", "ripe_damaged", "unripe_damaged", "lost")
+"""The metrics a rerun of a run must match on a plant to count as reproducing it."""
+
+
+def reproduced(old: dict, new: dict) -> tuple[list, list]:
+  """``(plants both runs have, those of them where every :data:`REPRODUCED` metric is
+  equal)``; ``old``, ``new``: ``{plant: metrics}`` of the same run, e.g. min-max run again
+  on the same keys."""
+  both = sorted(set(old) & set(new))
+  return both, [p for p in both if all(new[p][k] == old[p][k] for k in REPRODUCED)]
+
+
 def select_candidate(per_plant: dict, names: Sequence[str], *, base: str = "min_max/pick_one"
                      ) -> dict:
   """The selection rule of the outcome protocol (``benchmarks/outcome_protocol.py``), fixed
