@@ -99,7 +99,7 @@ def report(a):
   if not mine:
     raise SystemExit(f"report: no plant lines (*.jsonl with runs) in {out}")
   # per plant, an earlier run wins: the min-max of --out is only a check of it
-  per = {r: {**mine.get(r, {}), **earlier.get(r, {})} for r in {*mine, *earlier}}
+  per = {r: {**mine.get(r, {}), **earlier.get(r, {})} for r in sorted({*mine, *earlier})}
   shared = set.intersection(*(set(v) for v in per.values()))   # every run on the same plants
   if not shared:
     raise SystemExit(f"report: no plant has every run of {sorted(per)}")

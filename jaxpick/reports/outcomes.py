@@ -47,7 +47,7 @@ def gap_test(per_plant: dict, run: str = "outcome/pick_one", base: str = "min_ma
   idx = rng.integers(0, len(plants), (10_000, len(plants)))
   num, den = gain[idx].mean(1), gap[idx].mean(1)
   ratio = np.where(den > 0, num / np.where(den > 0, den, 1.0), np.nan)
-  tail = 50 * (1 - level)
+  tail = round(50 * (1 - level), 9)   # 2.5 exactly at 0.95, not 2.5000000000000022
   out["fraction_closed_ci"] = np.nanpercentile(ratio, [tail, 100 - tail]).tolist()
   no_worse = out["ripe_damage_diff"]["mean"] <= 0
   out["passes"] = bool(out["excess"]["lo"] > 0 and no_worse)
