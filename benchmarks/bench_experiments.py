@@ -7,11 +7,22 @@ overhead per task (issue 23, ``docs/benchmarks.md``).
 For each worker count ``w`` an embedded cluster of ``w`` single-threaded worker processes
 (:func:`jaxpick.experiments.cluster_client`) harvests ``plants_per_worker * w`` benchmark
 plants (fresh seeds per configuration), or with ``--plants N`` the same plants 0..N-1 for
-every ``w`` (Pick-One, the named schedulers), into a fresh file;
-the cluster's start-up is timed apart from the run. A warm-up run first fills JAX's
-persistent compilation cache, as a user's first run does, so that every configuration loads
-the same compiled programs. Reported per ``w``: start seconds, run seconds, plants per second
-of the run, the speed-up over ``w = 1`` and the parallel efficiency (speed-up / w).
+every ``w`` (Pick-One, the named schedulers), into a fresh file. A first run (one worker,
+two plants) fills JAX's persistent compilation cache, as a user's first run does, so that
+every configuration loads the same compiled programs.
+
+Three phases are timed apart for each ``w``:
+- the cluster's start-up;
+- the warm-up: every worker harvests one plant outside the measured set (plant
+  ``100_002 + i``, pinned to worker ``i``), its first in that process. That plant pays for
+  importing jaxpick, fitting the library, and tracing and lowering the planner's programs
+  (JAX caches compiled programs on disk, not traces);
+- the run of the measured plants.
+
+Reported per ``w``: the three times; plants per second of the run (warm workers: what a long
+run or a long-lived cluster sees), its speed-up over ``w = 1`` and the parallel efficiency
+(speed-up / w); the end-to-end rate (plants over start + warm-up + run: what one command of
+that many plants sees) and its speed-up.
 
 The engine's overhead: 400 empty tasks (a job whose ``run`` returns at once) through the same
 runner (one line written per task, the progress bar off) on ``max(workers)`` workers, per
@@ -41,6 +52,17 @@ class EmptyJob:
 
   def run(self, plant):
     return {"plant": int(plant)}
+
+
+def _ratios(rec):
+  """Speed-ups over the one-worker run (steady and end-to-end), once it is in ``rec``."""
+  base = next((r for r in rec["runs"] if r["workers"] == 1), None)
+  for r in rec["runs"]:
+    if base is not None:
+      r["speedup_vs_1"] = r["plants_per_second"] / base["plants_per_second"]
+      r["efficiency"] = r["speedup_vs_1"] / r["workers"]
+      r["end_to_end_speedup_vs_1"] = (r["end_to_end_plants_per_second"]
+                                      / base["end_to_end_plants_per_second"])
 
 
 def main(argv=None):
@@ -81,18 +103,24 @@ def main(argv=None):
     with experiments.cluster_client(w) as client:
       client.wait_for_workers(w, timeout=600)
       start = time.perf_counter() - t0
+      t0 = time.perf_counter()
+      addrs = sorted(client.scheduler_info()["workers"])
+      client.gather([client.submit(job.run, 100_002 + i, workers=[a], pure=False,
+                                   allow_other_workers=False) for i, a in enumerate(addrs)])
+      warm = time.perf_counter() - t0
       s = experiments.run_plants(job, plants, tmp / f"w{w}.jsonl", client=client,
                                  progress=False)
     row = {"workers": w, "plants": s.written, "start_seconds": round(start, 2),
-           "run_seconds": round(s.seconds, 2), "plants_per_second": s.written / s.seconds,
+           "warm_seconds": round(warm, 2), "run_seconds": round(s.seconds, 2),
+           "plants_per_second": s.written / s.seconds,
+           "end_to_end_plants_per_second": s.written / (start + warm + s.seconds),
            "task_seconds_mean": s.task_seconds / max(s.written, 1)}
     rec["runs"].append(row)
     print(json.dumps(row), flush=True)
-  base = next((r for r in rec["runs"] if r["workers"] == 1), None)
-  for r in rec["runs"]:
-    if base is not None:
-      r["speedup_vs_1"] = r["plants_per_second"] / base["plants_per_second"]
-      r["efficiency"] = r["speedup_vs_1"] / r["workers"]
+    _ratios(rec)
+    if a.out:   # after every worker count: a call cut short keeps what it measured
+      pathlib.Path(a.out).parent.mkdir(parents=True, exist_ok=True)
+      pathlib.Path(a.out).write_text(json.dumps(rec, indent=1) + "\n")
   w = max(a.workers)
   with experiments.cluster_client(w) as client:
     client.wait_for_workers(w, timeout=600)
