@@ -4,7 +4,8 @@
 
 - **The cluster.** By default an embedded ``distributed.LocalCluster`` that the call starts
   and stops: one worker process per core, one thread each, bound to 127.0.0.1, no
-  dashboard; each worker's XLA runs single-threaded (:data:`WORKER_ENV`).
+  dashboard; each worker's XLA runs single-threaded (:data:`WORKER_ENV`) and each worker
+  process is pinned to a core of its own (:mod:`jaxpick._affinity`, ``JAXPICK_PIN=0``: not).
   ``workers=0`` runs every task in this process (a one-process cluster, threads only): the
   reference that a multi-worker run must reproduce. ``address="HOST:PORT"`` joins a running
   cluster (``dask scheduler`` and ``dask worker`` processes on one or many machines, or
@@ -182,7 +183,7 @@ def _local_client(workers):
                                        host="127.0.0.1", scheduler_port=0,
                                        env={**WORKER_ENV,
                                             "JAX_COMPILATION_CACHE_DIR": compilation_cache_dir()},
-                                       **kw)
+                                       preload=["jaxpick._affinity"], **kw)
   try:
     with distributed.Client(cluster) as client:
       yield client
