@@ -5,7 +5,7 @@
 # that holds whl/ (jraph, mujoco, mujoco-core, mujoco-mjx, trimesh, dask, distributed, tornado,
 # tblib, zict, partd, locket) and panda.tgz (the menagerie Panda):
 #   bash benchmarks/device/experiments_scaling.sh D "1 4 8 16" PLANTS_PER_WORKER
-# Writes $OUT/experiments_scaling.json.
+# Writes $OUT/experiments_scaling.json ($NAME.json with NAME set; EMPTY=N empty tasks).
 set -u
 D=$1; WORKERS=${2:-"1 4 8 16"}; PPW=${3:-3}
 python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade \
@@ -20,4 +20,4 @@ from jaxpick import sim
 sim.save_demos('/tmp/demos.npz', sim.make_demos(key=jax.random.key(0), n_per_target=4, n_berries=8))
 print('demos written')" || exit 1
 python3 benchmarks/bench_experiments.py --workers $WORKERS --plants-per-worker $PPW ${SAME:+--plants $SAME} \
-  --demos /tmp/demos.npz --out $OUT/experiments_scaling.json
+  --demos /tmp/demos.npz --out $OUT/${NAME:-experiments_scaling}.json ${EMPTY:+--empty-tasks $EMPTY}
