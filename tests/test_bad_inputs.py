@@ -518,33 +518,12 @@ def test_config_file_missing_and_blame():
 
 
 def test_config_table_covers_every_field_and_defaults_are_the_shipped_default():
+  """Every shipped config loading through its reader: tests/test_config.py."""
   import dataclasses
 
-  from jaxpick.train import TrainConfig, load_config
-  from jaxpick.train import CONFIG_DIR, FIELDS
-  import importlib
-
-  from jaxpick.cli import COMMANDS
+  from jaxpick.train import CONFIG_DIR, FIELDS, TrainConfig, load_config
   assert set(FIELDS) == {f.name for f in dataclasses.fields(TrainConfig)}
   TrainConfig()   # the dataclass defaults pass their own checks
-  # the other commands' run configs (jaxpick-promp's promp.json, ...) are checked by
-  # tests/test_run_configs.py, the d-PMP's and the outcome scorer's by their own loaders; every other shipped config is a
-  # training config
-  from jaxpick.dpmp import image_train
-  from jaxpick.train import load_outcome_config
-  others = {getattr(importlib.import_module(f"jaxpick.cli.{m}"), "CONFIG", None)
-            for m in COMMANDS.values()}
-  train_configs = []
-  for p in CONFIG_DIR.glob("*.json"):
-    if p.name.startswith("deep_promp"):   # the d-PMP's configs (jaxpick-train-deep-promp)
-      image_train.load_config(p)
-    elif p.name.startswith("outcome"):
-      load_outcome_config(p)  # the outcome scorer's own schema (docs/outcomes.md)
-    elif p.name not in others:
-      train_configs.append(p)
-  assert len(train_configs) >= 5 and "default.json" in {p.name for p in train_configs}
-  for p in train_configs:
-    load_config(p)  # every shipped training config is valid
   assert load_config() == load_config(CONFIG_DIR / "default.json")
 
 

@@ -44,7 +44,7 @@ def test_a_config_file_is_read_and_command_line_flags_win(tmp_path):
 
 
 @pytest.mark.parametrize("argv,needle", [
-    (["--set", "samples=0"], "--set samples=0: samples=0: must be >= 1"),
+    (["--set", "samples=0"], "--set: samples=0: must be >= 1"),
     (["--set", "sampels=3"], "unknown config key 'sampels' (did you mean 'samples'?)"),
     (["--set", "modes=pick_some"], "modes=\"pick_some\": must be a non-empty list"),
     (["--set", 'modes=["pick_some"]'], "must be one of pick_one, pick_all"),

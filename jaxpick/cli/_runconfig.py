@@ -5,7 +5,8 @@ config (``configs/<name>.json``) holds a value for every one of them and is wher
 live; :func:`config_parser` reads it into the parser's defaults, so ``--help`` shows them.
 ``--config FILE`` replaces the shipped file, flags given on the command line come next, and
 ``--set KEY=VALUE`` last. :func:`resolve` checks every value from a file or ``--set`` with the
-option's own argparse type and choices, and raises a one-line ``ConfigError`` naming the file
+option's own argparse type and choices through the one config mechanism
+(:func:`jaxpick._config.check_values`), which raises a one-line ``ConfigError`` naming the file
 (or ``--set``), the key and the value. :func:`write_resolved` writes what ran next to the
 outputs, as ``jaxpick-train`` writes its ``config.json``.
 """
@@ -13,14 +14,13 @@ outputs, as ``jaxpick-train`` writes its ``config.json``.
 from __future__ import annotations
 
 import argparse
-import difflib
 import json
 import os
 import pathlib
 from collections.abc import Callable, Sequence
 from typing import Any
 
-from jaxpick._config import ConfigError, parse_override, read_config_file
+from jaxpick._config import check_values, parse_overrides, read_config_file
 
 _NOT_CONFIG = {"help", "debug", "config", "set"}
 
@@ -31,61 +31,49 @@ def _options(ap: argparse.ArgumentParser) -> dict[str, argparse.Action]:
           if a.option_strings and a.dest not in _NOT_CONFIG}
 
 
-def _check(action: argparse.Action, key: str, value: Any, source: str) -> Any:
-  """``value`` (JSON) checked and converted by the option's own type and choices."""
-  shown = json.dumps(value)
-
-  def bad(why: str) -> ConfigError:
-    return ConfigError(f"{source}: {key}={shown}: {why}")
-  if action.nargs == 0:   # store_true / store_false
-    if not isinstance(value, bool):
-      raise bad("must be true or false")
-    return value
+def _checker(action: argparse.Action) -> Callable[[Any], Any]:
+  """The check of an option's JSON value: the option's own type and choices."""
   many = (action.nargs in ("+", "*") or isinstance(action.nargs, int)
           or isinstance(action, argparse._AppendAction))
-  items = value if many else [value]
-  if many:
-    if not isinstance(value, list) or (action.nargs == "+" and not value):
-      raise bad("must be a non-empty list" if action.nargs == "+" else "must be a list")
-    if isinstance(action.nargs, int) and len(value) != action.nargs:
-      raise bad(f"must be a list of {action.nargs}")
-  if value is None and not many:
-    if action.default is None:
-      return None
-    raise bad("must not be null")
-  out = []
-  for v in items:
-    if isinstance(v, bool):   # JSON true / false for an option that takes a value
-      numeric = action.type in (int, float) or any(
-          w in getattr(action.type, "__name__", "") for w in ("integer", "number"))
-      raise bad(f"must be {'a number' if numeric else 'a string'}, not true or false")
-    if isinstance(v, (dict, list)):
-      raise bad("must be a single value" + ("s" if many else ""))
-    text = str(v)
-    try:
-      conv = action.type(text) if action.type is not None else text
-    except (argparse.ArgumentTypeError, TypeError, ValueError) as e:
-      raise bad(str(e) or "bad value") from None
-    if action.choices is not None and conv not in action.choices:
-      raise bad(f"must be one of {', '.join(map(str, action.choices))}")
-    out.append(conv)
-  return out if many else out[0]
+
+  def check(value: Any) -> Any:
+    if action.nargs == 0:   # store_true / store_false
+      if not isinstance(value, bool):
+        raise ValueError("must be true or false")
+      return value
+    if many:
+      if not isinstance(value, list) or (action.nargs == "+" and not value):
+        raise ValueError("must be a non-empty list" if action.nargs == "+" else "must be a list")
+      if isinstance(action.nargs, int) and len(value) != action.nargs:
+        raise ValueError(f"must be a list of {action.nargs}")
+    elif value is None:
+      if action.default is None:
+        return None
+      raise ValueError("must not be null")
+    out = [_one(action, v, many) for v in (value if many else [value])]
+    return out if many else out[0]
+  return check
 
 
-def _unknown(key: str, options: dict, source: str) -> ConfigError:
-  hint = difflib.get_close_matches(key, list(options), 1)
-  return ConfigError(f"{source}: unknown config key {key!r}"
-                     + (f" (did you mean {hint[0]!r}?)" if hint else ""))
+def _one(action: argparse.Action, v: Any, many: bool) -> Any:
+  if isinstance(v, bool):   # JSON true / false for an option that takes a value
+    numeric = action.type in (int, float) or any(
+        w in getattr(action.type, "__name__", "") for w in ("integer", "number"))
+    raise ValueError(f"must be {'a number' if numeric else 'a string'}, not true or false")
+  if isinstance(v, (dict, list)):
+    raise ValueError("must be a single value" + ("s" if many else ""))
+  try:
+    conv = action.type(str(v)) if action.type is not None else str(v)
+  except (argparse.ArgumentTypeError, TypeError, ValueError) as e:
+    raise ValueError(str(e) or "bad value") from None
+  if action.choices is not None and conv not in action.choices:
+    raise ValueError(f"must be one of {', '.join(map(str, action.choices))}")
+  return conv
 
 
-def _apply(options, values: dict, source: str, sources: dict | None = None) -> dict:
-  out = {}
-  for k, v in values.items():
-    where = (sources or {}).get(k, source)
-    if k not in options:
-      raise _unknown(k, options, where)
-    out[k] = _check(options[k], k, v, where)
-  return out
+def _apply(options: dict[str, argparse.Action], values: dict, source: str,
+           sources: dict | None = None) -> dict:
+  return check_values(values, {k: _checker(a) for k, a in options.items()}, source, sources)
 
 
 def config_parser(make: Callable[[], argparse.ArgumentParser], shipped: str
@@ -132,10 +120,7 @@ def resolve(make: Callable[[], argparse.ArgumentParser], shipped: str,
     for k, v in _apply(options, d, src).items():
       if k not in given:
         setattr(args, k, v)
-  sets, sources = {}, {}
-  for o in args.set:
-    k, sets[k] = parse_override(o)
-    sources[k] = f"--set {o}"
+  sets, sources = parse_overrides(args.set)
   for k, v in _apply(options, sets, "--set", sources).items():
     setattr(args, k, v)
   record = {"config": str(args.config), "from_command_line": sorted(given), "set": list(args.set),

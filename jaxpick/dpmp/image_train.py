@@ -22,17 +22,16 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import json
 import os
 import time
 from collections.abc import Callable
-from typing import Any
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import optax
 
+from jaxpick._config import ConfigError, OptimConfig, field  # ConfigError: the one config error
 from jaxpick.promp import DEFAULT_OBS_NOISE, WeightDistribution, basis_matrix_np, trajectory_kl
 from jaxpick.promp.deep import step_marginals
 from jaxpick.dpmp.image_model import (GEOMETRY, ImageDeepProMP, box_masks, to_distribution,
@@ -41,120 +40,49 @@ from jaxpick.dpmp.image_model import (GEOMETRY, ImageDeepProMP, box_masks, to_di
 DEFAULT_CONFIG = "deep_promp.json"
 
 
-class ConfigError(ValueError):
-  """A d-PMP config value that is unknown, mistyped or out of range (one line: source, key,
-  value). The same kind of error as :class:`jaxpick.train.ConfigError`."""
-
-
 @dataclasses.dataclass(frozen=True)
-class DeepProMPConfig:
-  """Everything a d-PMP training run depends on (written as JSON beside its checkpoints)."""
-  dataset: str | None = None          # the .npz of jaxpick-deep-promp-data (None: the default)
-  held_out_cluster: int = -1          # never trained on (-1: train on all five)
-  val_fraction: float = 0.2           # of the training targets, for the best checkpoint
-  geometry: str = "points"
-  channels: tuple[int, ...] = (8, 16, 32, 32)
-  input_pool: int = 2
-  hidden: tuple[int, ...] = (128, 128)
-  rank: int = 8
-  per_dof: bool = False
-  steps: int = 600
-  batch_size: int = 32
-  learning_rate: float = 2e-3
-  weight_decay: float = 1e-4
+class DeepProMPConfig(OptimConfig):
+  """Everything a d-PMP training run depends on (written as JSON beside its checkpoints).
+
+  The optimiser fields and ``seed`` are :class:`jaxpick._config.OptimConfig`'s (AdamW,
+  warm-up then cosine decay), with the d-PMP's defaults below.
+  """
+  # the .npz of jaxpick-deep-promp-data (None: the default)
+  dataset: str | None = field(None, "path", optional=True)
+  # never trained on (-1: train on all five)
+  held_out_cluster: int = field(-1, "int", -1, 4)
+  # of the training targets, for the best checkpoint
+  val_fraction: float = field(0.2, "float", 0.0, 1.0, low_open=True, high_open=True)
+  geometry: str = field("points", "str", choices=GEOMETRY)
+  channels: tuple[int, ...] = field((8, 16, 32, 32), "ints", 1, 512)
+  input_pool: int = field(2, "int", 1, 16)
+  hidden: tuple[int, ...] = field((128, 128), "ints", 1, 4096)
+  rank: int = field(8, "int", 1, 64)
+  per_dof: bool = field(False, "bool")
+  steps: int = field(600, "int", 1, 10**7)
+  learning_rate: float = 2e-3   # OptimConfig's fields with the d-PMP's defaults
   warmup_steps: int = 50
   grad_clip: float = 10.0
-  eval_every: int = 100
-  num_phases: int = 25
-  obs_noise: float = DEFAULT_OBS_NOISE
-  seed: int = 0
-  progress: bool = True
-
-  def __post_init__(self):
-    for f in dataclasses.fields(self):
-      object.__setattr__(self, f.name, _check(f.name, getattr(self, f.name),
-                                              "DeepProMPConfig"))
-
-  def to_dict(self) -> dict[str, Any]:
-    return {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(self).items()}
-
-  def replace(self, **kw) -> "DeepProMPConfig":
-    return dataclasses.replace(self, **kw)
+  eval_every: int = field(100, "int", 1, 10**7)
+  num_phases: int = field(25, "int", 2, 1000)
+  obs_noise: float = field(DEFAULT_OBS_NOISE, "float", 0.0, 1.0, low_open=True)
+  progress: bool = field(True, "bool")
 
   def model(self) -> ImageDeepProMP:
     return ImageDeepProMP(channels=self.channels, input_pool=self.input_pool,
                           hidden=self.hidden, rank=self.rank, per_dof=self.per_dof)
 
 
-def _spec():
-  from jaxpick.train import FieldSpec as F
-  return {
-      "dataset": F("path", optional=True),
-      "held_out_cluster": F("int", -1, 4),
-      "val_fraction": F("float", 0.0, 1.0, low_open=True, high_open=True),
-      "geometry": F("str", choices=GEOMETRY),
-      "channels": ("ints", 1, 512), "input_pool": F("int", 1, 16), "hidden": ("ints", 1, 4096),
-      "rank": F("int", 1, 64), "per_dof": F("bool"),
-      "steps": F("int", 1, 10**7), "batch_size": F("int", 1, 4096),
-      "learning_rate": F("float", 0.0, 10.0, low_open=True),
-      "weight_decay": F("float", 0.0, 10.0), "warmup_steps": F("int", 0, 10**7),
-      "grad_clip": F("float", 0.0, 1e6), "eval_every": F("int", 1, 10**7),
-      "num_phases": F("int", 2, 1000), "obs_noise": F("float", 0.0, 1.0, low_open=True),
-      "seed": F("int", 0, 2**31 - 1), "progress": F("bool"),
-  }
-
-
-FIELDS = None  # filled lazily by _fields() (jaxpick.train is imported only when checking)
-
-
-def _fields():
-  global FIELDS
-  if FIELDS is None:
-    FIELDS = _spec()
-  return FIELDS
-
-
-def _check(name: str, value: Any, source: str) -> Any:
-  spec = _fields().get(name)
-  if spec is None:
-    import difflib
-    hint = difflib.get_close_matches(name, list(_fields()), 1)
-    raise ConfigError(f"{source}: unknown config key {name!r}"
-                      + (f" (did you mean {hint[0]!r}?)" if hint else ""))
-  if isinstance(spec, tuple):  # a non-empty list of integers in [lo, hi]
-    _, lo, hi = spec
-    if (isinstance(value, (str, bytes)) or not isinstance(value, (list, tuple)) or not value
-        or not all(isinstance(v, int) and not isinstance(v, bool) and lo <= v <= hi
-                   for v in value)):
-      raise ConfigError(f"{source}: {name}={json.dumps(value, default=repr)}: must be a "
-                        f"non-empty list of integers in [{lo}, {hi}]")
-    return tuple(int(v) for v in value)
-  try:
-    return spec.check(name, value, source)
-  except ValueError as e:  # jaxpick.train.ConfigError
-    raise ConfigError(str(e)) from None
-
-
 def load_config(path: str | os.PathLike | None = DEFAULT_CONFIG,
                 overrides: list[str] | tuple[str, ...] = ()) -> DeepProMPConfig:
-  """Reads a JSON config (a path, or the name of one in ``configs/``) and ``key=value``
-  overrides (values parsed as JSON when possible, else strings).
+  """Reads a JSON config (a path, or the name of one in ``configs/``; ``None``: the defaults)
+  and ``key=value`` overrides (values parsed as JSON when possible, else strings).
 
   Raises:
     ConfigError: unreadable file, unknown key, malformed override or bad value, in one line
       naming the file or ``--set KEY=VALUE``.
   """
-  from jaxpick.train import parse_override, read_config_file
-  d: dict[str, Any] = {}
-  src = "DeepProMPConfig defaults"
-  if path is not None:
-    d, src = read_config_file(path)
-  for k, v in d.items():
-    d[k] = _check(k, v, src)
-  for o in overrides:
-    k, val = parse_override(o)
-    d[k] = _check(k, val, f"--set {o}")
-  return DeepProMPConfig(**d)
+  return DeepProMPConfig.load(path, overrides)
 
 
 # --------------------------------------------------------------------------------------------

@@ -35,7 +35,7 @@ import jax
 import jax.numpy as jnp
 import jraph
 
-from jaxpick.models._hparams import SOURCE_HPARAMS, GATHyperparams
+from jaxpick.models._hparams import HEADS, SOURCE_HPARAMS, GATHyperparams
 
 Array = jax.Array
 
@@ -209,9 +209,6 @@ class PatchCNN(nn.Module):
     x = nn.relu(nn.Conv(16, (3, 3), strides=(2, 2), name="conv_b")(x))
     x = jnp.mean(x, axis=(1, 2))
     return nn.Dense(self.features, name="proj")(x)
-
-
-HEADS = ("first", "order_class", "easiness", "pick", "listwise")
 
 
 def graph_edges(graph: jraph.GraphsTuple, use_edge_features: bool

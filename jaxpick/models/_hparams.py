@@ -10,9 +10,13 @@ from __future__ import annotations
 
 import dataclasses
 
+from jaxpick._config import Config, field
+
+HEADS = ("first", "order_class", "easiness", "pick", "listwise")
+
 
 @dataclasses.dataclass(frozen=True)
-class GATHyperparams:
+class GATHyperparams(Config):
   """Hyperparameters of a GAT scheduler.
 
   Attributes:
@@ -37,22 +41,19 @@ class GATHyperparams:
   The defaults are jaxpick's (those of ``TrainConfig``); :data:`SOURCE_HPARAMS` are the
   source's (hidden 8, 5 heads, dropout 0.2, no residual, the first-to-pick head).
   """
-  head: str = "pick"
-  hidden: int = 16
-  heads: int = 4
-  num_layers: int = 2
-  num_classes: int = 5
-  dropout: float = 0.1
-  attention_dropout: float = 0.0
-  self_loops: bool = True
-  use_edge_features: bool = True
-  v2: bool = False
-  head_alpha: float = 0.01
-  head_beta: float = 1.0
-  residual: bool = True
-
-  def replace(self, **kw) -> "GATHyperparams":
-    return dataclasses.replace(self, **kw)
+  head: str = field("pick", "str", choices=HEADS)
+  hidden: int = field(16, "int", 1, 4096)
+  heads: int = field(4, "int", 1, 64)
+  num_layers: int = field(2, "int", 0, 32)   # >= 2 for the static GAT (TrainConfig checks)
+  num_classes: int = field(5, "int", 2, 64)
+  dropout: float = field(0.1, "float", 0.0, 1.0, high_open=True)
+  attention_dropout: float = field(0.0, "float", 0.0, 1.0, high_open=True)
+  self_loops: bool = field(True, "bool")
+  use_edge_features: bool = field(True, "bool")
+  v2: bool = field(False, "bool")
+  head_alpha: float = field(0.01, "float", -1e3, 1e3)
+  head_beta: float = field(1.0, "float", -1e3, 1e3)
+  residual: bool = field(True, "bool")
 
 
 SOURCE_HPARAMS = GATHyperparams(head="first", hidden=8, heads=5, dropout=0.2, residual=False)

@@ -1,10 +1,9 @@
 """Training the GAT scheduler: optax steps, early stopping, Orbax checkpoints, reports."""
 
 from jaxpick.train._checkpoint import CheckpointError, RunCheckpoints, read_config
-from jaxpick._config import CONFIG_DIR
-from jaxpick.train._config import (FIELDS, ConfigError, FieldSpec, TrainConfig,
-                                   config_from_dict, load_config, parse_override,
-                                   read_config_file)
+from jaxpick._config import (CONFIG_DIR, ConfigError, FieldSpec, OptimConfig, parse_override,
+                             read_config_file)
+from jaxpick.train._config import FIELDS, TrainConfig, config_from_dict, load_config
 from jaxpick.train._evaluate import baseline_metrics, ranks_from_scores, scheduler_metrics
 from jaxpick.train._loop import (ensemble_scores, epoch_order, evaluate, member_dirs,
                                  split_holdout, train_and_evaluate, train_ensemble)
@@ -36,7 +35,7 @@ __all__ = [
     "scene_values", "train_outcome", "train_outcome_run",
     "train_members", "evaluate_members", "ABLATIONS", "ablation_table", "cross_validate", "evaluate_sequential", "format_cv", "format_split", "predict_sequential",
     "restore_sequential", "sequential_scheduler", "train_sequential", "train_sequential_run", "training_scenes",
-    "CheckpointError", "ConfigError", "read_config_file", "parse_override", "CONFIG_DIR", "FIELDS", "FieldSpec", "RunCheckpoints",
+    "CheckpointError", "ConfigError", "read_config_file", "parse_override", "CONFIG_DIR", "FIELDS", "FieldSpec", "OptimConfig", "RunCheckpoints",
     "TrainConfig", "TrainState", "baseline_metrics",
     "config_from_dict", "create_optimizer", "epoch_order", "eval_step", "evaluate",
     "evaluate_checkpoint", "format_report", "seed_sweep", "train_ensemble", "ensemble_scores", "member_dirs", "restore_params", "data_parallel_train_step", "make_mesh",

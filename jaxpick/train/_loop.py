@@ -54,7 +54,7 @@ class Data:
       raise DatasetError("no training scenes (an empty file, or every scene skipped)")
     fit_idx, hold_idx = split_holdout(len(train), config.holdout_fraction, config.split_seed)
     if len(fit_idx) == 0 or len(hold_idx) == 0:
-      from jaxpick.train._config import ConfigError
+      from jaxpick._config import ConfigError
       raise ConfigError(f"holdout_fraction={config.holdout_fraction} of {len(train)} training "
                         f"scenes leaves {len(fit_idx)} to fit and {len(hold_idx)} to hold out; "
                         "both need at least one scene")

@@ -45,12 +45,12 @@ import optax
 from jaxpick._progress import progress as _progress
 from jaxpick.stats import mean_se
 from jaxpick.data import Scene
-from jaxpick.graphs import (DEFAULT_STEP_FEATURES, rank01, StepConfig, budget_for, dense_edges,
-                            edge_features, pad_batch, step_features, step_scenes,
-                            teacher_states)
+from jaxpick.graphs import (DEFAULT_STEP_FEATURES, EDGE_FEATURES, STEP_FEATURES, StepConfig,
+                            budget_for, dense_edges, edge_features, pad_batch, rank01,
+                            step_features, step_scenes, teacher_states)
 from jaxpick.models import GATHyperparams, LossConfig, OutcomeGAT, hparams_of, loss_fn
 from jaxpick.train._checkpoint import RunCheckpoints, read_config
-from jaxpick._config import ConfigError, parse_override, read_config_file
+from jaxpick._config import OptimConfig, field
 from jaxpick.train._sequential import train_members
 from jaxpick.train._steps import create_optimizer
 
@@ -60,7 +60,7 @@ PICK = LossConfig(head="pick")
 
 
 @dataclasses.dataclass(frozen=True)
-class OutcomeTrainConfig(GATHyperparams):
+class OutcomeTrainConfig(OptimConfig, GATHyperparams):
   """Everything an outcome-scorer run depends on (``configs/outcome.json``).
 
   Attributes:
@@ -72,9 +72,10 @@ class OutcomeTrainConfig(GATHyperparams):
     hidden, heads, num_layers, dropout, attention_dropout, v2, self_loops,
       use_edge_features: the :class:`jaxpick.models.OutcomeGAT` (inherited from
       :class:`jaxpick.models.GATHyperparams`, with its defaults; the head fields do not apply).
-    learning_rate, weight_decay, warmup_steps, grad_clip, epochs, batch_size, budget_slack:
-      optimisation (AdamW, warmup-cosine).
-    members, seed: ensemble members (seeds ``seed + m``).
+    learning_rate, weight_decay, warmup_steps, grad_clip, batch_size, seed: optimisation
+      (AdamW, warmup-cosine; inherited from :class:`jaxpick._config.OptimConfig`).
+    epochs, budget_slack: the epochs and the padding budget's slack.
+    members: ensemble members (seeds ``seed + m``).
     loss_clean, loss_harm, loss_disturbance: loss weights of the per-candidate regressions.
     loss_choice: weight of the listwise choice loss (0: off): per step, the cross-entropy
       between ``softmax(v_label / choice_temperature)`` and ``softmax(v_model /
@@ -87,48 +88,33 @@ class OutcomeTrainConfig(GATHyperparams):
     validation: a folder of validation labels (plant seeds disjoint from training and from
       the benchmark) for the report's label-level figures; None: none.
   """
-  step_features: tuple = OUTCOME_STEP_FEATURES
-  edge_features: tuple = ("dist", "offset")
-  unripe_nodes: bool = True
-  depth: bool = True
-  depth_edges: bool = False
-  learning_rate: float = 3e-3
-  weight_decay: float = 1e-4
-  warmup_steps: int = 20
-  grad_clip: float = 1.0
-  epochs: int = 100
-  batch_size: int = 32
-  budget_slack: float = 1.25
-  members: int = 3
-  seed: int = 0
-  loss_clean: float = 1.0
-  loss_harm: float = 1.0
-  loss_disturbance: float = 1.0
-  loss_choice: float = 0.0
-  choice_temperature: float = 0.1
-  harm_weight: float = 1.0
-  disturbance_weight: float = 10.0
-  pretrain_epochs: int = 0
-  validation: str | None = None
+  step_features: tuple = field(OUTCOME_STEP_FEATURES, "names", choices=tuple(STEP_FEATURES))
+  edge_features: tuple = field(("dist", "offset"), "names", choices=tuple(EDGE_FEATURES))
+  unripe_nodes: bool = field(True, "bool")
+  depth: bool = field(True, "bool")
+  depth_edges: bool = field(False, "bool")
+  epochs: int = field(100, "int", 1, 10**6)
+  budget_slack: float = field(1.25, "float", 1.0, 100.0)
+  members: int = field(3, "int", 1, 256)
+  loss_clean: float = field(1.0, "float", 0.0, 1e6)
+  loss_harm: float = field(1.0, "float", 0.0, 1e6)
+  loss_disturbance: float = field(1.0, "float", 0.0, 1e6)
+  loss_choice: float = field(0.0, "float", 0.0, 1e6)
+  choice_temperature: float = field(0.1, "float", 0.0, 1e6, low_open=True)
+  harm_weight: float = field(1.0, "float")
+  disturbance_weight: float = field(10.0, "float")
+  pretrain_epochs: int = field(0, "int", 0, 10**6)
+  validation: str | None = field(None, "path", optional=True)
 
-  def __post_init__(self):
-    object.__setattr__(self, "step_features", tuple(self.step_features))
-    object.__setattr__(self, "edge_features", tuple(self.edge_features))
-    for name in ("hidden", "heads", "epochs", "batch_size", "members"):
-      if getattr(self, name) < 1:
-        raise ConfigError(f"OutcomeTrainConfig: {name} must be >= 1, got {getattr(self, name)}")
-    if self.choice_temperature <= 0:
-      raise ConfigError("OutcomeTrainConfig: choice_temperature must be > 0, got "
-                        f"{self.choice_temperature}")
-    if min(self.loss_clean, self.loss_harm, self.loss_disturbance, self.loss_choice) < 0:
-      raise ConfigError("OutcomeTrainConfig: loss weights must be >= 0")
-    for name in ("num_layers", "pretrain_epochs", "warmup_steps"):
-      if getattr(self, name) < 0:
-        raise ConfigError(f"OutcomeTrainConfig: {name} must be >= 0, got {getattr(self, name)}")
+  @classmethod
+  def cross_check(cls, values):
+    """The step graph's features must go together (:class:`StepConfig`)."""
     try:
-      self.step_config()
+      StepConfig(features=values["step_features"], edge_features=values["edge_features"],
+                 context=False, unripe=values["unripe_nodes"])
     except ValueError as e:
-      raise ConfigError(f"OutcomeTrainConfig: {e}") from None
+      return "step_features", str(e)
+    return None
 
   def step_config(self) -> StepConfig:
     return StepConfig(features=self.step_features, edge_features=self.edge_features,
@@ -137,49 +123,19 @@ class OutcomeTrainConfig(GATHyperparams):
   def model(self) -> OutcomeGAT:
     return OutcomeGAT(hp=hparams_of(self))
 
-  def to_dict(self) -> dict:
-    d = dataclasses.asdict(self)
-    d["step_features"], d["edge_features"] = list(self.step_features), list(self.edge_features)
-    return d
 
-
-def outcome_config_from_dict(d: dict, *, source: str = "OutcomeTrainConfig") -> OutcomeTrainConfig:
-  """A config from a dict; unknown keys and mistyped values raise :class:`ConfigError`
-  naming ``source`` and the field."""
-  fields = {f.name: f for f in dataclasses.fields(OutcomeTrainConfig)}
-  base = OutcomeTrainConfig()
-  kw = {}
-  for k, v in d.items():
-    if k not in fields:
-      raise ConfigError(f"{source}: unknown field {k!r}; known: {sorted(fields)}")
-    ref = getattr(base, k)
-    if isinstance(ref, bool):
-      ok = isinstance(v, bool)
-    elif isinstance(ref, int):
-      ok = isinstance(v, int) and not isinstance(v, bool)
-    elif isinstance(ref, float):
-      ok = isinstance(v, (int, float)) and not isinstance(v, bool)
-      v = float(v) if ok else v
-    elif isinstance(ref, tuple):
-      ok = isinstance(v, (list, tuple)) and all(isinstance(x, str) for x in v)
-    else:   # validation: str or None
-      ok = v is None or isinstance(v, str)
-    if not ok:
-      raise ConfigError(f"{source}: field {k!r} = {v!r} has the wrong type (expected like "
-                        f"{ref!r})")
-    kw[k] = v
-  return OutcomeTrainConfig(**kw)
+outcome_config_from_dict = OutcomeTrainConfig.from_dict
+"""A config from a dict (:meth:`jaxpick._config.Config.from_dict`)."""
 
 
 def load_outcome_config(path=None, overrides: Sequence[str] = ()) -> OutcomeTrainConfig:
-  """``configs/outcome.json`` (or ``path``) with ``key=value`` overrides (values parsed as
-  JSON, else taken as strings)."""
-  d, src = read_config_file("outcome.json" if path is None else path)
-  cfg = outcome_config_from_dict(d, source=src)
-  d = cfg.to_dict()
-  for o in overrides:
-    k, d[k] = parse_override(o)
-  return outcome_config_from_dict(d, source=f"{src} with --set {list(overrides)}")
+  """``configs/outcome.json`` (or ``path``) with ``--set key=value`` overrides (values parsed as
+  JSON, else taken as strings).
+
+  Raises:
+    ConfigError: one line naming the file or ``--set``, the key and the value.
+  """
+  return OutcomeTrainConfig.load("outcome.json" if path is None else path, overrides)
 
 
 # ----------------------------------------------------------------------------- features

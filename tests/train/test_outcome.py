@@ -162,11 +162,12 @@ def test_run_refuses_benchmark_plants_and_overlap(tmp_path):
 def test_config_errors(tmp_path):
   assert load_outcome_config() == outcome_config_from_dict(
       json.loads((CONFIG_DIR / "outcome.json").read_text()))
-  with pytest.raises(ConfigError, match="unknown field"):
+  # the one config mechanism's messages (jaxpick._config), as for every other config
+  with pytest.raises(ConfigError, match="unknown config key 'hiden' .did you mean 'hidden'"):
     outcome_config_from_dict({"hiden": 3})
-  with pytest.raises(ConfigError, match="wrong type"):
+  with pytest.raises(ConfigError, match='epochs="many": must be an integer'):
     outcome_config_from_dict({"epochs": "many"})
-  with pytest.raises(ConfigError, match="epochs"):
+  with pytest.raises(ConfigError, match=r"--set: epochs=0: must be an integer in \[1,"):
     load_outcome_config(None, ["epochs=0"])
   assert load_outcome_config(None, ["depth=false", "members=2"]).members == 2
   tiny = load_outcome_config(CONFIG_DIR / "outcome_tiny.json")
