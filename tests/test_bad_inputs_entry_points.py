@@ -521,7 +521,7 @@ def test_valid_outcome_records_load_and_a_torn_tail_is_dropped(tmp_path):
 # ------------------------------------------------------------------------------ run configs
 
 RUN_CONFIG_CASES = [
-    ("harvest", ["--set", "samples=0"], "--set samples=0: samples=0: must be >= 1"),
+    ("harvest", ["--set", "samples=0"], "--set: samples=0: must be >= 1"),
     ("harvest", ["--set", "sampels=4"], "unknown config key 'sampels' (did you mean 'samples'?)"),
     ("harvest", ["--set", "samples"], "--set samples: expected KEY=VALUE"),
     ("harvest", ["--set", "samples=[1, 2]"], "samples=[1, 2]: must be a single value"),
@@ -533,7 +533,7 @@ RUN_CONFIG_CASES = [
     ("harvest", ["--set", "pixel_noise=NaN"], "pixel_noise=NaN: expected a finite number"),
     ("harvest", ["--set", "pixel_noise=-Infinity"], "expected a finite number"),
     ("harvest", ["--set", "pixel_noise=-1"], "pixel_noise=-1: must be >= 0.0"),
-    ("promp", ["--set", "samples=-1"], "--set samples=-1: samples=-1: must be >= 1"),
+    ("promp", ["--set", "samples=-1"], "--set: samples=-1: must be >= 1"),
     ("promp", ["--set", "seed=1.5"], "seed=1.5: expected an integer"),
     ("promp", ["--set", "seed=1e400"], "seed=Infinity"),
     ("demos", ["--set", "per_target=0"], "per_target=0: must be >= 1"),
