@@ -3,7 +3,8 @@
 Usage (``jaxpick-outcomes`` or ``python scripts/outcomes.py``):
   jaxpick-outcomes generate [--out runs/outcomes] [--plants 200] [--start 10000]
       [--workers N | --address HOST:PORT] [--samples 4] [--explore 0.3]
-      [--backend mujoco|mjx] [--demos NPZ] [--time-limit S] [--seed 0]
+      [--backend mujoco|mjx] [--physics reach|cluster] [--demos NPZ] [--time-limit S]
+      [--seed 0]
   jaxpick-outcomes train [--config configs/outcome.json] [--set key=value ...]
       [--data runs/outcomes] [--workdir runs/outcome]
   jaxpick-outcomes human --workdir runs/outcome     (agreement with the human orders, val split)
@@ -11,7 +12,9 @@ Usage (``jaxpick-outcomes`` or ``python scripts/outcomes.py``):
 ``generate`` labels generated plants (seeds ``start .. start+plants-1``; never the benchmark's
 0..99) into ``<out>/outcomes.jsonl``, one line per finished plant, each plant a task of a Dask
 cluster (``jaxpick.experiments.run_plants``: one started here with a worker per core, or
-``--address`` of a running one); run it again to resume. ``train`` fits the outcome scorer (``jaxpick.train.train_outcome_run``) and writes
+``--address`` of a running one); run it again to resume. ``--physics cluster`` labels plants of
+the cluster physics (``jaxpick.sim.CLUSTER_PLANTS``; each roll-out the whole pick of
+``jaxpick.sim.execute_pick``, MuJoCo C only). ``train`` fits the outcome scorer (``jaxpick.train.train_outcome_run``) and writes
 its Orbax checkpoint, ``config.json`` and ``report.json`` into the workdir. The benchmark of
 the trained scorer: ``jaxpick-harvest --benchmark --outcome WORKDIR``.
 """
@@ -44,6 +47,9 @@ def parser():
   g.add_argument("--explore", type=fraction, default=0.3,
                  help="probability of advancing the plant by a random candidate")
   g.add_argument("--backend", default="mujoco", choices=["mujoco", "mjx"])
+  g.add_argument("--physics", default="reach", choices=["reach", "cluster"],
+                 help="the physics of the roll-outs (cluster: jaxpick.sim.ClusterSim, its "
+                      "plants and whole picks; MuJoCo C)")
   g.add_argument("--demos", default=None, help="demonstration .npz (default: generated)")
   g.add_argument("--time-limit", type=positive_float, default=None,
                  help="start no new plant after this many seconds")
@@ -93,7 +99,11 @@ def _generate(a, ap):
     demos = experiments.resolve_demos(a.demos)
   except ValueError as e:
     ap.error(f"--demos: {e}")
-  cfg = pipeline.OutcomeConfig(num_samples=a.samples, explore=a.explore, backend=a.backend)
+  try:
+    cfg = pipeline.OutcomeConfig(num_samples=a.samples, explore=a.explore, backend=a.backend,
+                                 bench=pipeline.BenchmarkConfig(physics=a.physics))
+  except ValueError as e:
+    ap.error(str(e))
   job = experiments.LabelJob(cfg, seed=a.seed, demos=demos)
   deadline = None if a.time_limit is None else time.time() + a.time_limit
   path = pathlib.Path(a.out) / "outcomes.jsonl"

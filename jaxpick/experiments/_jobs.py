@@ -81,11 +81,7 @@ class HarvestJob:
       raise ValueError(f"HarvestJob: modes must be pick_one and/or pick_all, got {self.modes}")
     if not self.schedulers:
       raise ValueError("HarvestJob: no scheduler given")
-    specs = parse_schedulers(self.schedulers)   # unknown names and bad arguments fail here
-    if self.cfg.physics == "cluster" and any(x.name == "expected_oracle" for x in specs):
-      raise ValueError("HarvestJob: expected_oracle rolls out candidates in the reach physics "
-                       "(pipeline.rollout_candidates) and is not available with "
-                       "physics='cluster' yet")
+    parse_schedulers(self.schedulers)   # unknown names and bad arguments fail here
 
   def runs(self) -> list[str]:
     """The run names of one plant, in the order they run."""
@@ -119,28 +115,33 @@ class HarvestJob:
 
 @dataclasses.dataclass(frozen=True)
 class LabelJob:
-  """The outcome labels of one generated plant (:func:`jaxpick.pipeline.label_plant`).
+  """The outcome labels of one generated plant (:func:`jaxpick.pipeline.label_plant`), in the
+  physics of ``cfg.bench.physics`` (the plant built by :func:`jaxpick.pipeline.benchmark_sim`).
 
   Attributes:
-    cfg: the label generator's settings; plant_config, seed, demos: as :class:`HarvestJob`.
+    cfg: the label generator's settings; plant_config, seed, demos: as :class:`HarvestJob`
+      (``plant_config`` None: the generator of ``cfg.bench.physics``, ``PlantConfig()`` for
+      the reach physics, :data:`jaxpick.sim.CLUSTER_PLANTS` for the cluster physics; the
+      resolved one is what :meth:`describe` names).
   """
   cfg: pipeline.OutcomeConfig = pipeline.OutcomeConfig()
-  plant_config: sim.PlantConfig = sim.PlantConfig()
+  plant_config: sim.PlantConfig | None = None
   seed: int = 0
   demos: str | None = None
   tag = "outcomes"
+
+  def resolved_plant_config(self) -> sim.PlantConfig:
+    """The plant generator's settings of this job (``plant_config`` resolved)."""
+    if self.plant_config is not None:
+      return self.plant_config
+    return sim.CLUSTER_PLANTS if self.cfg.bench.physics == "cluster" else sim.PlantConfig()
 
   def describe(self) -> dict:
     from jaxpick.data.outcomes import RECORD_VERSION
     return {"job": "label", "version": RECORD_VERSION,
             "cfg": to_jsonable(dataclasses.asdict(self.cfg)),
-            "plant_config": to_jsonable(dataclasses.asdict(self.plant_config)),
+            "plant_config": to_jsonable(dataclasses.asdict(self.resolved_plant_config())),
             "seed": self.seed, "demos": self.demos}
-
-  def __post_init__(self):
-    if self.cfg.bench.physics != "reach":
-      raise ValueError("LabelJob: outcome labels roll out candidates in the reach physics "
-                       "(pipeline.rollout_candidates); physics='cluster' is not available yet")
 
   def check_plants(self, plants: Sequence[int]) -> None:
     held = [int(p) for p in plants if int(p) < 100]
@@ -155,7 +156,7 @@ class LabelJob:
     self.check_plants([plant])
     library, _ = _library(self.demos)
     t0 = time.perf_counter()
-    ps = sim.make_plant_sim(sim.make_plant(plant, self.plant_config))
+    ps = pipeline.benchmark_sim(plant, self.cfg.bench, self.resolved_plant_config())
     rec = pipeline.label_plant(ps, library, key=jax.random.fold_in(jax.random.key(self.seed),
                                                                    plant), cfg=self.cfg)
     return {"version": RECORD_VERSION, "plant": plant, "n_ripe": int(ps.plant.ripe.sum()),

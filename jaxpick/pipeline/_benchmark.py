@@ -170,7 +170,7 @@ class _Physics:
     self.sim, self.cfg, self.mjx_fn = plant_sim, cfg, mjx_fn
     self.cluster = isinstance(plant_sim, sim.ClusterSim)
     if self.cluster != (cfg.physics == "cluster"):
-      raise ValueError(f"harvest_physical: cfg.physics is {cfg.physics!r} but the plant is a "
+      raise ValueError(f"cfg.physics is {cfg.physics!r} but the plant is a "
                        f"{type(plant_sim).__name__} (build it with pipeline.benchmark_sim)")
 
   def initial(self):

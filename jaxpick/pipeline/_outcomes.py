@@ -6,8 +6,8 @@ benchmark's 0..99), :func:`label_plant` runs a Pick-One harvest exactly as the b
 berries as ripe, target a noisy back-projected detection, plan the best-clearance ProMP
 sample, execute in physics, contacts on). Before every pick it *rolls out every remaining
 ripe candidate* the camera sees, ``num_samples`` times each (one detector-noise draw and one
-set of ProMP samples per roll-out), all from the current plant state in one batched
-:func:`jaxpick.sim.execute` call, and records per candidate:
+set of ProMP samples per roll-out), all from the current plant state, and records per
+candidate:
 
 - ``clean``: the fraction of roll-outs that picked it undamaged;
 - ``picked``, ``target_damaged``: fractions; ``feasible``: roll-outs with a valid reach;
@@ -20,6 +20,15 @@ set of ProMP samples per roll-out), all from the current plant state in one batc
 Together with each step's observation (the :class:`jaxpick.data.Scene` the robot saw: boxes,
 ripeness, occlusion labels, depth), so a model trained on them uses observed inputs only; the
 simulator's state is never written as an input.
+
+**Physics** (``cfg.bench.physics``, :class:`jaxpick.pipeline.BenchmarkConfig`): with
+``"reach"`` (a :class:`jaxpick.sim.PlantSim`) a roll-out is the reach, all of a step's
+roll-outs in one batched :func:`jaxpick.sim.execute` call, scored by
+:func:`jaxpick.sim.reach_outcome`; with ``"cluster"`` (a :class:`jaxpick.sim.ClusterSim`,
+:func:`jaxpick.pipeline.benchmark_sim`) a roll-out is the whole pick the cluster benchmark
+executes (:func:`jaxpick.sim.execute_pick`: reach, approach, hold, grasp, pull, return leg,
+settle), each from the same current :class:`jaxpick.sim.ClusterState` (a pick never changes
+the state it starts from). The label fields, keys and next states are the same for both.
 
 **Advancing the plant** (the state distribution): with probability ``1 - explore`` the
 candidate of the largest label value (:func:`candidate_value`: ``clean - ripe_harmed - 10
@@ -45,7 +54,7 @@ import numpy as np
 from jaxpick import sim
 from jaxpick.data import Scene
 from jaxpick.data.outcomes import candidate_value, scene_to_dict
-from jaxpick.pipeline._benchmark import BenchmarkConfig, _target, plan_pick
+from jaxpick.pipeline._benchmark import BenchmarkConfig, _Physics, _target, plan_pick
 from jaxpick.pipeline._observe import Observation, observe, view_configuration
 from jaxpick.pipeline._reach import ProMPLibrary
 
@@ -64,10 +73,12 @@ class OutcomeConfig:
   Attributes:
     num_samples: roll-outs per candidate (detector noise and ProMP draws), each executed.
     explore: probability that the plant advances by a random candidate instead of the best.
-    backend: ``"mujoco"`` (C ``mujoco.rollout``) or ``"mjx"`` (one batched MJX call per step,
-      the batch padded to a multiple of ``mjx_pad`` so it compiles a few times per plant).
+    backend: ``"mujoco"`` (C ``mujoco.rollout``; with the cluster physics ``mj_step``) or
+      ``"mjx"`` (one batched MJX call per step, the batch padded to a multiple of ``mjx_pad``
+      so it compiles a few times per plant; the reach physics only).
     mjx_pad: MJX batch multiple.
-    bench: the harvest settings (:class:`jaxpick.pipeline.BenchmarkConfig`, the benchmark's).
+    bench: the harvest settings (:class:`jaxpick.pipeline.BenchmarkConfig`, the benchmark's);
+      ``bench.physics`` is the physics of the roll-outs (the module docstring).
   """
   num_samples: int = 4
   explore: float = 0.3
@@ -83,6 +94,9 @@ class OutcomeConfig:
     if self.backend not in ("mujoco", "mjx"):
       raise ValueError(f"OutcomeConfig: backend must be 'mujoco' or 'mjx', got "
                        f"{self.backend!r}")
+    if self.backend == "mjx" and self.bench.physics == "cluster":
+      raise ValueError("OutcomeConfig: the cluster physics runs in MuJoCo C only "
+                       "(sim.execute_pick); use backend='mujoco'")
 
 
 def _sample_key(step_key: jax.Array, berry: int, sample: int) -> jax.Array:
@@ -95,17 +109,22 @@ def _rollout_key(root: jax.Array, step: int, berry: int, sample: int) -> jax.Arr
   return _sample_key(jax.random.fold_in(root, step), berry, sample)
 
 
-def rollout_candidates(plant_sim: sim.PlantSim, library: ProMPLibrary, state: sim.PlantState,
-                       scene3d: sim.PlantScene, obs: Observation, dets: np.ndarray, *,
-                       key: jax.Array, cfg: OutcomeConfig = OutcomeConfig(),
+def rollout_candidates(plant_sim: sim.PlantSim | sim.ClusterSim, library: ProMPLibrary,
+                       state: sim.PlantState | sim.ClusterState, scene3d: sim.PlantScene,
+                       obs: Observation, dets: np.ndarray, *, key: jax.Array,
+                       cfg: OutcomeConfig = OutcomeConfig(),
                        camera: sim.CameraParams = sim.CameraParams(),
                        mjx_fn=None) -> tuple[list[dict], dict, int, int]:
   """Rolls out every candidate detection ``dets`` of one step ``cfg.num_samples`` times from
-  ``state``, all in one :func:`jaxpick.sim.execute` batch (the benchmark's reach: noisy
-  target, best-clearance ProMP sample, contacts on).
+  ``state``: the benchmark's pick (noisy target, best-clearance ProMP sample, contacts on)
+  in the physics of ``cfg.bench.physics``: the reach, all in one :func:`jaxpick.sim.execute`
+  batch, or the cluster pick (:func:`jaxpick.sim.execute_pick`: grasp, detach, return leg),
+  one after another from copies of ``state``.
 
   Args:
-    plant_sim, library: the compiled plant and the ProMP library.
+    plant_sim, library: the compiled plant (a :class:`jaxpick.sim.PlantSim` for the reach
+      physics, a :class:`jaxpick.sim.ClusterSim` for the cluster physics) and the ProMP
+      library.
     state: the plant state every roll-out starts from.
     scene3d: that state's geometry (:func:`jaxpick.sim.plant_scene`), for the clearance.
     obs: the camera's view of it (:func:`jaxpick.pipeline.observe`).
@@ -119,8 +138,12 @@ def rollout_candidates(plant_sim: sim.PlantSim, library: ProMPLibrary, state: si
     ``(candidates, new_states, rollouts, physics_steps)``: one label dict per detection (the
     fields of ``docs/outcomes.md``), ``{(candidate index, sample): plant state after it}``,
     and the executed counts.
+
+  Raises:
+    ValueError: ``plant_sim`` is not of the kind ``cfg.bench.physics`` names.
   """
   bc = cfg.bench
+  phys = _Physics(plant_sim, bc)
   ripe = plant_sim.plant.ripe
   rows, owner = [], []          # owner: (candidate index, sample) of each executed row
   feasible = np.zeros((len(dets), cfg.num_samples), bool)
@@ -139,15 +162,19 @@ def rollout_candidates(plant_sim: sim.PlantSim, library: ProMPLibrary, state: si
   new_states: dict = {}
   n_phys = 0
   if rows:
-    traj = np.stack(rows)
-    if cfg.backend == "mjx":
-      pad = -len(traj) % cfg.mjx_pad
-      traj = np.concatenate([traj, np.repeat(traj[:1], pad, 0)]) if pad else traj
-    trace = sim.execute(plant_sim, state, traj, backend=cfg.backend, mjx_fn=mjx_fn)
-    n_phys = len(rows) * (bc.total_steps - 1) * plant_sim.substeps
-    for r, (ci, k) in enumerate(owner):
-      berry = int(obs.berry_index[dets[ci]])
-      out, new = sim.reach_outcome(plant_sim, state, trace, r, berry, bc.pick)
+    targets = [int(obs.berry_index[dets[ci]]) for ci, _ in owner]
+    if phys.cluster:   # the whole pick, each from the same (unchanged) state
+      results = phys.execute(state, rows, targets)
+    else:
+      traj = np.stack(rows)
+      if cfg.backend == "mjx":
+        pad = -len(traj) % cfg.mjx_pad
+        traj = np.concatenate([traj, np.repeat(traj[:1], pad, 0)]) if pad else traj
+      trace = sim.execute(plant_sim, state, traj, backend=cfg.backend, mjx_fn=mjx_fn)
+      results = [sim.reach_outcome(plant_sim, state, trace, r, b, bc.pick)
+                 for r, b in enumerate(targets)]
+    n_phys = len(rows) * (bc.executed_steps - 1) * plant_sim.substeps
+    for (ci, k), berry, (out, new) in zip(owner, targets, results):
       harmed = set(out.newly_damaged) | set(out.newly_lost)
       outcomes[ci, k] = [out.picked, out.target_damaged, len(out.newly_damaged),
                          len(out.newly_lost), sum(1 for i in harmed if ripe[i]),
@@ -178,7 +205,8 @@ class ExpectedOutcomeOracle:
   ties by the depth rule. The harvest then executes the first as for any scheduler: with the
   scheduler's detector noise and its own ProMP draw, so the outcome is not known in advance.
   ``cfg.bench`` must be the harvest's own :class:`jaxpick.pipeline.BenchmarkConfig` (noise,
-  samples), so that the roll-outs are the reach the harvest will make.
+  samples, physics), so that the roll-outs are the pick the harvest will make (with the
+  cluster physics the whole pick of :func:`jaxpick.sim.execute_pick`).
 
   A scorer that predicted every label exactly would choose as this does, up to ties (the
   outcome scorer breaks its ties by box position). It is greedy in a one-step value, so it
@@ -224,7 +252,8 @@ def label_plant(plant_sim: sim.PlantSim, library: ProMPLibrary, *, key: jax.Arra
   """Labels every step of one harvest of ``plant_sim`` (see the module docstring).
 
   Args:
-    plant_sim: the compiled plant.
+    plant_sim: the compiled plant, of the kind ``cfg.bench.physics`` names
+      (:func:`jaxpick.pipeline.benchmark_sim`).
     library: the ProMP library.
     key: the plant's key (roll-out ``k`` of candidate berry ``b`` at step ``t`` uses
       ``fold_in(fold_in(fold_in(key, t), b + 1), k)``; the policy's draws ``fold_in(key, 10**6
@@ -241,13 +270,14 @@ def label_plant(plant_sim: sim.PlantSim, library: ProMPLibrary, *, key: jax.Arra
   plant = plant_sim.plant
   ripe = plant.ripe
   home = np.asarray(sim.HOME_Q, np.float64)
-  state = sim.initial_state(plant_sim)
+  phys = _Physics(plant_sim, cfg.bench)
+  state = phys.initial()
   tried = np.zeros(plant.n_berries, bool)
   if cfg.backend == "mjx" and mjx_fn is None:
     mjx_fn = sim.make_mjx_executor(plant_sim)
   steps, n_roll, n_phys = [], 0, 0
   for t in range(int(ripe.sum())):
-    scene3d = sim.plant_scene(plant_sim, state)
+    scene3d = phys.scene(state)
     left = state.present & ripe & ~tried
     if not left.any():
       break
