@@ -404,8 +404,8 @@ def _settled(csim: ClusterSim, rest, steps: int, state: ClusterState | None = No
     d = _new_data(csim, rest=rest)
   else:
     d = _new_data(csim, state.qpos, rest, state.attached, ~state.present)
-  for _ in range(steps):
-    mujoco.mj_step(csim.model, d)
+  if steps > 0:
+    mujoco.mj_step(csim.model, d, nstep=steps)   # the same steps as a Python loop, in C
   return d
 
 
@@ -467,7 +467,8 @@ def _equality_forces(csim: ClusterSim, d) -> np.ndarray | None:
   if not ne:
     return None
   f = np.zeros(csim.model.neq)
-  f[d.efc_id[:ne:3]] = np.linalg.norm(d.efc_force[:ne].reshape(-1, 3), axis=1)
+  x = d.efc_force[:ne].reshape(-1, 3)
+  f[d.efc_id[:ne:3]] = np.sqrt(np.add.reduce(x * x, axis=1))   # np.linalg.norm(x, axis=1)
   return f
 
 
@@ -478,6 +479,8 @@ def _break_calyces(csim: ClusterSim, d, attached, broke):
   if f is None:
     return None
   over = (f[csim.calyx_eq] > csim.params.detach_force) & attached
+  if not over.any():
+    return f
   for e in np.flatnonzero(over):
     d.eq_active[csim.calyx_eq[e]] = 0
     attached[e] = False
@@ -662,62 +665,73 @@ def execute_pick(csim: ClusterSim, state: ClusterState, traj, target: int, *, n_
   s = csim.substeps
   w = np.arange(1, s + 1) / s
   peak = np.zeros((4, n))
+  # Per physics step this loop is Python around one mj_step; what it reads is taken from views
+  # made once (the MjData arrays of fixed size), and the hinge extremes are kept over all of
+  # qpos (the elementwise max/min of the hinges' entries is the same), so that the per-step
+  # overhead stays small. Everything computed is what it was: the same floats, the same order.
+  qpos, sensordata, ctrl, eq_active = d.qpos, d.sensordata, d.ctrl, d.eq_active
+  sadr = csim.sensor_adr
+  touch = (slice(int(sadr[0]), int(sadr[0]) + n) if n and
+           np.array_equal(sadr, np.arange(sadr[0], sadr[0] + n)) else sadr)
   hq = csim.hinge_qadr
-  qmax, qmin = state.rest.copy(), state.rest.copy()
+  qmax_all, qmin_all = np.full(m.nq, -np.inf), np.full(m.nq, np.inf)
+  qmax_all[hq], qmin_all[hq] = state.rest, state.rest
   attached = state.attached.copy()
   present = state.present.copy()
   grasped = slipped = False
   broke = np.zeros(n, bool)
   g_eq = int(csim.grip_eq[target])
-  fingers = set(int(g) for g in csim.finger_geom)
+  fingers = np.array(sorted(int(g) for g in csim.finger_geom), np.int64)
   tgeom = int(csim.berry_geom[target])
   pen, pen_geoms = 0.0, (-1, -1)
   n_hold = len(traj) - 1          # the control step that ends the approach and the hold
   tcp_hold = centre_hold = np.full(3, np.nan)
+  hold_capacity = p.hold_capacity
   for k in range(len(ref) - 1):
     a, b = ref[k], ref[k + 1]
     vel = ff * (b - a) / _model.CONTROL_DT
     ph = phase[k + 1]
-    d.ctrl[7:9] = grip[k + 1]
-    for wj in w:
-      d.ctrl[:7] = a + wj * (b - a) + vel
+    ctrl[7:9] = grip[k + 1]
+    pk = peak[min(ph, 3)]   # the settle at the view pose counts as the return
+    arm = [a + wj * (b - a) + vel for wj in w]
+    for j in range(s):
+      ctrl[:7] = arm[j]
       mujoco.mj_step(m, d)
-      slot = min(ph, 3)   # the settle at the view pose counts as the return
-      np.maximum(peak[slot], d.sensordata[csim.sensor_adr], out=peak[slot])
-      pq = d.qpos[hq]
-      np.maximum(qmax, pq, out=qmax)
-      np.minimum(qmin, pq, out=qmin)
-      if d.ncon:
-        dist = d.contact.dist
-        j = int(np.argmin(dist))
-        if -dist[j] > pen:
-          pen = float(-dist[j])
-          pen_geoms = (int(d.contact.geom1[j]), int(d.contact.geom2[j]))
-      if k == n_hold - 1 and wj == w[-1]:
+      np.maximum(pk, sensordata[touch], out=pk)
+      np.maximum(qmax_all, qpos, out=qmax_all)
+      np.minimum(qmin_all, qpos, out=qmin_all)
+      ncon = d.ncon
+      if ncon:
+        con = d.contact
+        dist = con.dist
+        i = int(dist.argmin())
+        if -dist[i] > pen:
+          pen = float(-dist[i])
+          pen_geoms = (int(con.geom1[i]), int(con.geom2[i]))
+      if k == n_hold - 1 and j == s - 1:
         tcp_hold = d.site_xpos[csim.tcp_site].copy()
         centre_hold = d.xpos[csim.berry_body[target]].copy()
       # Equality forces: the calyx joints break above detach_force, the grasp slips above its
       # hold capacity.
       f = _break_calyces(csim, d, attached, broke)
       if f is not None:
-        if grasped and f[g_eq] > p.hold_capacity and d.eq_active[g_eq]:
-          d.eq_active[g_eq] = 0
+        if grasped and f[g_eq] > hold_capacity and eq_active[g_eq]:
+          eq_active[g_eq] = 0
           slipped = True
-      if ph == 1 and not grasped and present[target]:
-        touching = set()
-        for c in d.contact[:d.ncon]:
-          if c.geom1 == tgeom and c.geom2 in fingers:
-            touching.add(c.geom2)
-          elif c.geom2 == tgeom and c.geom1 in fingers:
-            touching.add(c.geom1)
+      if ph == 1 and not grasped and present[target] and ncon:
+        con = d.contact
+        g1, g2 = con.geom1, con.geom2
+        touching = set(g2[(g1 == tgeom) & np.isin(g2, fingers)].tolist()) | \
+            set(g1[(g2 == tgeom) & np.isin(g1, fingers)].tolist())
         if len(touching) == 2:   # both pads on the target: the grasp is made, where it is
           mujoco.mj_kinematics(m, d)
           hp, hm = d.xpos[csim.hand_body], d.xmat[csim.hand_body].reshape(3, 3)
           bc = d.xpos[csim.berry_body[target]]
           m.eq_data[g_eq, 0:3] = 0.0
           m.eq_data[g_eq, 3:6] = hm.T @ (bc - hp)
-          d.eq_active[g_eq] = 1
+          eq_active[g_eq] = 1
           grasped = True
+  qmax, qmin = qmax_all[hq], qmin_all[hq]
   # The end: what is where.
   mujoco.mj_kinematics(m, d)
   held = bool(grasped and d.eq_active[g_eq] and not attached[target])
