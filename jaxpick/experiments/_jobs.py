@@ -113,6 +113,11 @@ class HarvestJob:
     return line
 
 
+LADDER_TEST_PLANTS = range(300_000, 301_200)
+"""The test plants of the registered ladder on the cluster physics
+(``benchmarks/plans/cluster_ladder.json``): never labelled."""
+
+
 @dataclasses.dataclass(frozen=True)
 class LabelJob:
   """The outcome labels of one generated plant (:func:`jaxpick.pipeline.label_plant`), in the
@@ -148,6 +153,11 @@ class LabelJob:
     if held:
       raise ValueError(f"LabelJob: plants {held[:5]} are the benchmark's held-out seeds 0..99; "
                        "label disjoint seeds (e.g. OUTCOME_TRAIN_SEEDS + i)")
+    ladder = [int(p) for p in plants if int(p) in LADDER_TEST_PLANTS]
+    if ladder:
+      raise ValueError(f"LabelJob: plants {ladder[:5]} are the registered cluster ladder's test "
+                       "plants 300,000..301,199 (benchmarks/plans/cluster_ladder.json); label "
+                       "disjoint seeds")
 
   def run(self, plant: int) -> dict:
     """The label file's line of ``plant`` (``docs/outcomes.md``)."""
