@@ -127,7 +127,7 @@ class LabelJob:
     cfg: the label generator's settings; plant_config, seed, demos: as :class:`HarvestJob`
       (``plant_config`` None: the generator of ``cfg.bench.physics``, ``PlantConfig()`` for
       the reach physics, :data:`jaxpick.sim.CLUSTER_PLANTS` for the cluster physics; the
-      resolved one is what :meth:`describe` names).
+      resolved one is what ``describe()`` names).
   """
   cfg: pipeline.OutcomeConfig = pipeline.OutcomeConfig()
   plant_config: sim.PlantConfig | None = None
