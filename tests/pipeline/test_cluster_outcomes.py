@@ -136,3 +136,15 @@ def test_cluster_label_job_writes_documented_lines_twice_the_same(library, tmp_p
       assert set(c) == CANDIDATE_FIELDS
       assert len(c["samples"]) == 1 and len(c["samples"][0]) == len(_outcomes.SAMPLE_FIELDS)
       assert 0.0 <= c["clean"] <= c["picked"] <= 1.0
+
+
+def test_generate_command_takes_the_physics(tmp_path, capsys):
+  """jaxpick-outcomes generate --physics cluster; MJX is refused there before any plant runs."""
+  from jaxpick.cli import outcomes
+  with pytest.raises(SystemExit) as e:
+    outcomes.run(["generate", "--physics", "cluster", "--backend", "mjx", "--workers", "0",
+                  "--out", str(tmp_path)])
+  assert e.value.code == 2 and "MuJoCo C only" in capsys.readouterr().err
+  assert not (tmp_path / "outcomes.jsonl").exists()
+  args = outcomes.parser().parse_args(["generate", "--physics", "cluster"])
+  assert args.physics == "cluster"
