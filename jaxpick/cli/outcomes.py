@@ -14,8 +14,9 @@ Usage (``jaxpick-outcomes`` or ``python scripts/outcomes.py``):
 cluster (``jaxpick.experiments.run_plants``: one started here with a worker per core, or
 ``--address`` of a running one); run it again to resume. ``--physics cluster`` labels plants of
 the cluster physics (``jaxpick.sim.CLUSTER_PLANTS``; each roll-out the whole pick of
-``jaxpick.sim.execute_pick``, MuJoCo C only). ``train`` fits the outcome scorer (``jaxpick.train.train_outcome_run``) and writes
-its Orbax checkpoint, ``config.json`` and ``report.json`` into the workdir. The benchmark of
+``jaxpick.sim.execute_pick``, MuJoCo C only). ``train`` fits the outcome scorer
+(``jaxpick.train.train_outcome_run``) and writes its Orbax checkpoint, ``config.json`` and
+``report.json`` into the workdir. The benchmark of
 the trained scorer: ``jaxpick-harvest --benchmark --outcome WORKDIR``.
 """
 
