@@ -83,9 +83,9 @@ def main(argv=None):
   ap.add_argument("--out", default=None)
   a = ap.parse_args(argv)
   # Environment of the workers, set before any child is spawned (children inherit it).
-  from jaxpick.experiments import _runner
-  os.environ.update(_runner.WORKER_ENV)
-  os.environ["JAX_COMPILATION_CACHE_DIR"] = _runner.compilation_cache_dir()
+  from jaxpick import experiments
+  os.environ.update(experiments.WORKER_ENV)
+  os.environ["JAX_COMPILATION_CACHE_DIR"] = experiments.compilation_cache_dir()
   rec = {"machine": platform.node(), "cpus": os.cpu_count(), "python": sys.version.split()[0],
          "pin": a.pin, "plants": a.plants, "loop": _LOOP,
          "time": time.strftime("%Y-%m-%d %H:%M:%S"), "runs": []}

@@ -15,7 +15,7 @@ commands (``docs/experiments.md``):
 - **Plant runs** on Dask distributed: :func:`run_plants` (one task per plant, results written
   once by the driver, resumable, retried, one progress bar), :func:`cluster_client` (an
   embedded local cluster, or ``address=`` of a running one), :class:`RunSummary`,
-  :class:`PlantRunError`, :data:`WORKER_ENV`; reading results: :func:`read_plants`,
+  :class:`PlantRunError`, :data:`WORKER_ENV`, :func:`compilation_cache_dir`; reading results: :func:`read_plants`,
   :func:`per_plant_runs`.
 - **Statistics**, once (:mod:`jaxpick.stats`, re-exported): :func:`mean_se`,
   :func:`mean_ci`, :func:`paired_difference`, :func:`paired_bootstrap`,
@@ -42,7 +42,7 @@ _LAZY = {
     "check_plan": "_protocol", "gap_test": "_protocol", "reproduced": "_protocol",
     "select_candidate": "_protocol", "write_plan": "_protocol",
     "WORKER_ENV": "_runner", "PlantRunError": "_runner", "RunSummary": "_runner",
-    "cluster_client": "_runner", "job_key": "_runner", "per_plant_runs": "_runner",
+    "cluster_client": "_runner", "compilation_cache_dir": "_runner", "job_key": "_runner", "per_plant_runs": "_runner",
     "read_plants": "_runner", "run_plants": "_runner",
 }
 
@@ -67,8 +67,8 @@ __all__ = [
     "select_candidate", "write_plan",
     "ORACLE_RUNS", "PlantContext", "SchedulerEntry", "SchedulerSpec", "make_scheduler",
     "parse_scheduler", "parse_schedulers", "register", "scheduler_help", "scheduler_names",
-    "WORKER_ENV", "PlantRunError", "RunSummary", "cluster_client", "job_key", "per_plant_runs",
-    "read_plants", "run_plants",
+    "WORKER_ENV", "PlantRunError", "RunSummary", "cluster_client", "compilation_cache_dir",
+    "job_key", "per_plant_runs", "read_plants", "run_plants",
     "BENCHMARK_METRICS", "corrected_level", "mean_ci", "mean_se", "paired_bootstrap",
     "paired_difference", "ratio_of_means", "summarize",
 ]

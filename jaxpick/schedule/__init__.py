@@ -12,7 +12,7 @@ Public API::
   order_metrics(pred_ranks, human_ranks) -> OrderMetrics; order_metrics_padded(pred, human) (jnp)
   order_to_ranks(order, n), ranks_to_order(ranks)
   rule_ranks(boxes, ripe, occlusion, mask, *, rule, size, key), rule_order(scene, rule), RULES
-  grouped_folds(groups, k, seed), scene_scores, summarize, evaluate_ranks, paired_difference
+  grouped_folds(groups, k, seed), scene_scores, summarize, evaluate_ranks
   baseline_ranks(scenes, method, seed), BASELINES (rules, min-max +- unripe, easiness, random)
   heuristic_ranks(scenes, method, *, n_shuffles, seed)  # host lists of scenes, batched
   (the heuristic report: jaxpick.reports.schedule.heuristic_report)
@@ -28,7 +28,7 @@ from jaxpick.schedule.heuristics import (
     heuristic_ranks)
 from jaxpick.schedule.rules import RULES, nearest_order, occlusion_class, rule_order, rule_ranks
 from jaxpick.schedule.protocol import (BASELINES, baseline_ranks, evaluate_ranks, grouped_folds,
-                                       paired_difference, scene_scores, summarize)
+                                       scene_scores, summarize)
 from jaxpick.schedule.metrics import OrderMetrics, kendall_tau, order_metrics, order_metrics_padded
 
 __all__ = [
@@ -40,6 +40,6 @@ __all__ = [
     "order_to_ranks", "ranks_to_order", "order_metrics", "OrderMetrics", "order_metrics_padded", "kendall_tau",
     "DEFAULT_DIAG", "LEAF_SCORE", "BERRY_SCORE",
     "RULES", "occlusion_class", "rule_order", "rule_ranks", "nearest_order",
-    "BASELINES", "baseline_ranks", "evaluate_ranks", "grouped_folds", "paired_difference",
+    "BASELINES", "baseline_ranks", "evaluate_ranks", "grouped_folds",
     "scene_scores", "summarize", "HEURISTIC_METHODS", "heuristic_ranks",
 ]

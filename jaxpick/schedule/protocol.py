@@ -106,13 +106,6 @@ def evaluate_ranks(pred_ranks: Sequence, scenes: Sequence[Scene],
   return summarize(scene_scores([pred_ranks[i] for i in idx], [scenes[i].order for i in idx]))
 
 
-def paired_difference(a: dict[str, np.ndarray], b: dict[str, np.ndarray],
-                      metric: str = "first") -> tuple[float, float]:
-  """Mean and SE over scenes of the per-scene difference ``a - b`` of a metric of two
-  schedulers scored on the same scenes (``"first"`` or ``"tau"``)."""
-  return mean_se(np.asarray(a[metric], np.float64) - np.asarray(b[metric], np.float64))
-
-
 def baseline_ranks(scenes: Sequence[Scene], method: str, *, seed: int = 0) -> list[np.ndarray]:
   """Ranks of every scene under a baseline of :data:`BASELINES`.
 

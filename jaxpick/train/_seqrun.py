@@ -23,8 +23,8 @@ import numpy as np
 from jaxpick._progress import log, progress as _progress
 from jaxpick.data import Scene, has_twin, near_duplicate_groups
 from jaxpick.graphs import budget_for, step_scenes, teacher_forcing_graphs
-from jaxpick.schedule import (BASELINES, baseline_ranks, grouped_folds, paired_difference,
-                              scene_scores, summarize)
+from jaxpick.schedule import BASELINES, baseline_ranks, grouped_folds, scene_scores, summarize
+from jaxpick.stats import mean_se
 from jaxpick.train._checkpoint import CheckpointError, RunCheckpoints, read_config
 from jaxpick.train._config import TrainConfig, config_from_dict
 from jaxpick.train._ranker import fit_ranker, lightgbm_available, ranker_ranks
@@ -102,7 +102,8 @@ def _method_table(preds: dict[str, list], scenes: Sequence[Scene], reference: st
     row = summarize(sc)
     if k != reference and reference in scores:
       for metric, key in (("first", "first_pick"), ("tau", "kendall_tau")):
-        d, se = paired_difference(scores[reference], sc, metric)
+        d, se = mean_se(np.asarray(scores[reference][metric], np.float64)
+                        - np.asarray(sc[metric], np.float64))
         row[f"{key}_gain_of_{reference}"] = d
         row[f"{key}_gain_of_{reference}_se"] = se
     table[k] = row
