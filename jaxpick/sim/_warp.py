@@ -2,7 +2,7 @@
 stepped by MuJoCo Warp (``mujoco_warp``, the solver behind MJX's ``impl="warp"``).
 
 MJX-JAX has static shapes: every step it builds every candidate contact and every joint-limit
-row and solves densely in all dofs (``docs/benchmarks.md``, "Issue 14"). MuJoCo Warp keeps
+row and solves densely in all dofs (``docs/benchmarks.md``, "MJX-JAX tuned against MuJoCo C"). MuJoCo Warp keeps
 MuJoCo C's dynamic constraint set (only the active contacts and limits enter the solver, up
 to ``nconmax`` / ``njmax`` a world) and runs N worlds in one set of Warp kernels. It is the
 copy of ``mujoco_warp`` that ``mujoco-mjx`` 3.17.0 vendors
