@@ -10,6 +10,8 @@ re-exports these names.
 - :func:`paired_bootstrap`: a percentile interval of any statistic of paired samples
   (``scipy.stats.bootstrap`` with ``paired=True``);
 - :func:`corrected_level`: the confidence level of one of several looks (Bonferroni);
+- :func:`paired_t_test`: the two-sided p-value of a paired t-test (``scipy.stats.ttest_rel``);
+- :func:`holm`: Holm's step-down adjustment of a family of p-values, and its decisions;
 - :func:`summarize`: per-run means and paired differences against a baseline, over the
   plants every run shares (the benchmark's table).
 """
@@ -127,6 +129,74 @@ def corrected_level(level: float, looks: int) -> float:
   return 1.0 - (1.0 - level) / looks
 
 
+def paired_t_test(a, b) -> float:
+  """Two-sided p-value of the paired t-test of ``a - b`` (``scipy.stats.ttest_rel``; same
+  items, same order). Differences that are all zero carry no evidence: p = 1 (SciPy's NaN).
+
+  Raises:
+    ValueError: ``a`` and ``b`` differ in length, or hold fewer than two pairs.
+  """
+  from scipy import stats
+  a, b = np.asarray(a, np.float64).reshape(-1), np.asarray(b, np.float64).reshape(-1)
+  if a.shape != b.shape or len(a) < 2:
+    raise ValueError(f"paired_t_test: {len(a)} values against {len(b)}; needs two or more "
+                     "pairs of equal length")
+  d = a - b
+  if not np.any(d):
+    return 1.0
+  with warnings.catch_warnings():
+    # Constant non-zero differences: SciPy warns of a precision loss and returns p = 0.
+    warnings.simplefilter("ignore", RuntimeWarning)
+    p = float(stats.ttest_rel(a, b).pvalue)
+  return 0.0 if np.isnan(p) else p
+
+
+def holm(pvalues, alpha: float = 0.05) -> dict:
+  r"""Holm's step-down procedure over one family of ``m`` hypotheses.
+
+  With the p-values sorted, :math:`p_{(1)} \le \dots \le p_{(m)}`, the adjusted p-values are
+
+  .. math:: \tilde p_{(i)} = \max_{j \le i} \min\bigl(1, (m - j + 1)\, p_{(j)}\bigr),
+
+  and hypothesis :math:`(i)` is rejected when :math:`\tilde p_{(i)} \le \alpha`: the
+  procedure rejects :math:`(1), (2), \dots` while :math:`p_{(i)} \le \alpha / (m - i + 1)`
+  and stops at the first that is not. It keeps the family-wise error rate at ``alpha`` under
+  any dependence between the tests. Ties keep their input order (a stable sort), which does
+  not change the adjusted values.
+
+  Args:
+    pvalues: (m,) p-values in [0, 1].
+    alpha: the family-wise level.
+
+  Returns:
+    ``{"adjusted": (m,) list, "reject": (m,) list of bool, "alpha", "m"}``, in the input order.
+
+  Raises:
+    ValueError: an empty family, a p-value outside [0, 1] or NaN, or ``alpha`` outside (0, 1).
+
+  Example:
+    >>> h = holm([0.01, 0.04, 0.03, 0.005])
+    >>> [round(v, 6) for v in h["adjusted"]], h["reject"]
+    ([0.03, 0.06, 0.06, 0.02], [True, False, False, True])
+
+  References:
+    S. Holm, A simple sequentially rejective multiple test procedure, Scand. J. Statist. 6
+    (1979) 65-70.
+  """
+  if not 0.0 < float(alpha) < 1.0:
+    raise ValueError(f"holm: alpha must be in (0, 1), got {alpha!r}")
+  p = np.asarray(pvalues, np.float64).reshape(-1)
+  if p.size == 0 or np.isnan(p).any() or (p < 0).any() or (p > 1).any():
+    raise ValueError(f"holm: p-values must be a non-empty list in [0, 1], got {p.tolist()}")
+  m = len(p)
+  idx = np.argsort(p, kind="stable")
+  steps = np.minimum(1.0, (m - np.arange(m)) * p[idx])
+  adj = np.empty(m)
+  adj[idx] = np.maximum.accumulate(steps)
+  return {"adjusted": [float(v) for v in adj],
+          "reject": [bool(v <= alpha) for v in adj], "alpha": float(alpha), "m": m}
+
+
 def summarize(per_plant: dict, baseline: str = "min_max",
               metrics: Sequence[str] = BENCHMARK_METRICS, level: float = 0.95) -> dict:
   """Means with CIs over plants and paired differences against ``baseline``.
@@ -167,4 +237,4 @@ def _check_level(level) -> None:
 
 
 __all__ = ["BENCHMARK_METRICS", "mean_se", "mean_ci", "paired_difference", "paired_bootstrap",
-           "ratio_of_means", "corrected_level", "summarize"]
+           "ratio_of_means", "corrected_level", "paired_t_test", "holm", "summarize"]

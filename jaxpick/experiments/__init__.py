@@ -19,7 +19,8 @@ commands (``docs/experiments.md``):
   :func:`per_plant_runs`.
 - **Statistics**, once (:mod:`jaxpick.stats`, re-exported): :func:`mean_se`,
   :func:`mean_ci`, :func:`paired_difference`, :func:`paired_bootstrap`,
-  :func:`corrected_level`, :func:`summarize`, :func:`ratio_of_means`.
+  :func:`corrected_level`, :func:`paired_t_test`, :func:`holm`, :func:`summarize`,
+  :func:`ratio_of_means`.
 - **Protocols**: :func:`write_plan` / :func:`check_plan` (a plan hashed before its run),
   :func:`select_candidate` / :data:`SELECTION_RULE`, :func:`gap_test`, :func:`reproduced` /
   :data:`REPRODUCED`.
@@ -29,8 +30,9 @@ from jaxpick.experiments._registry import (ORACLE_RUNS, PlantContext, SchedulerE
                                            SchedulerSpec, make_scheduler, parse_scheduler,
                                            parse_schedulers, register, scheduler_help,
                                            scheduler_names)
-from jaxpick.stats import (BENCHMARK_METRICS, corrected_level, mean_ci, mean_se,
-                           paired_bootstrap, paired_difference, ratio_of_means, summarize)
+from jaxpick.stats import (BENCHMARK_METRICS, corrected_level, holm, mean_ci, mean_se,
+                           paired_bootstrap, paired_difference, paired_t_test, ratio_of_means,
+                           summarize)
 
 # The jobs, the runner and the protocols import JAX, the simulator and Dask: loaded on first
 # use, so that a command's --help can list the scheduler names without them.
@@ -69,6 +71,6 @@ __all__ = [
     "parse_scheduler", "parse_schedulers", "register", "scheduler_help", "scheduler_names",
     "WORKER_ENV", "PlantRunError", "RunSummary", "cluster_client", "job_key", "per_plant_runs",
     "read_plants", "run_plants",
-    "BENCHMARK_METRICS", "corrected_level", "mean_ci", "mean_se", "paired_bootstrap",
-    "paired_difference", "ratio_of_means", "summarize",
+    "BENCHMARK_METRICS", "corrected_level", "holm", "mean_ci", "mean_se", "paired_bootstrap",
+    "paired_difference", "paired_t_test", "ratio_of_means", "summarize",
 ]

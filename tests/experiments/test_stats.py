@@ -95,3 +95,79 @@ def test_summarize_pairs_each_run_with_the_baseline_of_its_mode():
   assert s["x/pick_all"]["diff_vs_min_max"]["baseline"] == "min_max/pick_all"
   assert s["oracle"]["diff_vs_min_max"]["baseline"] == "min_max/pick_one"
   assert "diff_vs_min_max" not in s["min_max/pick_one"]
+
+
+# --- Holm's step-down and the paired t-test --------------------------------------------
+
+
+def _holm_by_hand(p, alpha):
+  """Holm as Holm (1979) states it: reject the smallest p-values while p_(i) <= alpha /
+  (m - i + 1), stop at the first that is not."""
+  m = len(p)
+  reject = [False] * m
+  for rank, i in enumerate(sorted(range(m), key=lambda k: p[k])):
+    if p[i] > alpha / (m - rank):
+      break
+    reject[i] = True
+  return reject
+
+
+def test_holm_on_a_worked_example():
+  # m = 5, alpha 0.05: thresholds 0.01, 0.0125, 0.0167, 0.025, 0.05 against the sorted p.
+  p = [0.04, 0.001, 0.012, 0.03, 0.011]
+  h = js.holm(p, 0.05)
+  # sorted: 0.001*5=0.005, 0.011*4=0.044, 0.012*3=0.036 -> 0.044, 0.03*2=0.06, 0.04*1 -> 0.06
+  assert h["adjusted"] == pytest.approx([0.06, 0.005, 0.044, 0.06, 0.044])
+  assert h["reject"] == [False, True, True, False, True] == _holm_by_hand(p, 0.05)
+  assert h["m"] == 5 and h["alpha"] == 0.05
+  # Bonferroni would reject only 0.001 (< 0.01); Holm steps down to 0.011 and 0.012.
+  assert sum(pi <= 0.05 / 5 for pi in p) == 1
+  assert js.holm([0.7, 0.9])["adjusted"] == [1.0, 1.0]      # capped at 1, then monotone
+  assert js.holm([0.2, 0.3])["adjusted"] == pytest.approx([0.4, 0.4])
+  assert js.holm([0.6, 0.6, 0.6])["adjusted"] == [1.0, 1.0, 1.0]
+
+
+def test_holm_refuses_bad_families():
+  for bad in ([], [0.1, np.nan], [-0.1], [1.2]):
+    with pytest.raises(ValueError, match="p-values"):
+      js.holm(bad)
+  with pytest.raises(ValueError, match="alpha"):
+    js.holm([0.1], 1.0)
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.lists(st.floats(0, 1, allow_nan=False), min_size=1, max_size=30),
+       st.sampled_from([0.01, 0.05, 0.1]))
+def test_holm_invariants(p, alpha):
+  h = js.holm(p, alpha)
+  adj, rej, p = np.array(h["adjusted"]), np.array(h["reject"]), np.array(p)
+  assert (adj >= p - 1e-15).all() and (adj <= 1).all()           # adjusted >= raw
+  idx = np.argsort(p, kind="stable")
+  assert (np.diff(adj[idx]) >= 0).all()                            # monotone in rank order
+  assert not (rej & (p > alpha)).any()                             # never more than unadjusted
+  assert rej.sum() <= (p <= alpha).sum()
+  assert (rej >= (p <= alpha / len(p))).all()                      # at least Bonferroni
+  assert rej.tolist() == _holm_by_hand(p.tolist(), alpha)          # the step-down itself
+  assert (rej == (adj <= alpha)).all()
+  # the rejected ones are the smallest p-values
+  if rej.any() and (~rej).any():
+    assert p[rej].max() <= p[~rej].min()
+
+
+@settings(max_examples=30, deadline=None)
+@given(_values, st.floats(-5, 5))
+def test_paired_t_test_is_scipys(a, shift):
+  b = a[::-1] + shift
+  d = a - b
+  p = js.paired_t_test(a, b)
+  if not d.any():
+    assert p == 1.0
+  elif d.std() > 1e-9 * max(1.0, abs(d).max()):
+    assert p == pytest.approx(stats.ttest_rel(a, b).pvalue, rel=1e-9, abs=1e-12)
+    # the 95 % t-interval of the difference excludes 0 exactly when p < 0.05
+    ci = js.paired_difference(a, b)
+    if abs(p - 0.05) > 1e-6:
+      assert ci["significant"] == (p < 0.05)
+  assert 0.0 <= p <= 1.0
+  with pytest.raises(ValueError, match="pairs"):
+    js.paired_t_test([1.0], [2.0])
