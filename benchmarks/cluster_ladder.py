@@ -4,6 +4,8 @@
   python benchmarks/cluster_ladder.py check [--plan FILE]
   python benchmarks/cluster_ladder.py run --gat DIR --outcome DIR [--plan FILE]
       [--out runs/cluster_ladder] [--workers N | --address HOST:PORT]
+  python benchmarks/cluster_ladder.py report [--out runs/cluster_ladder] [--lines FILE]
+      [--plan FILE] [--allow-gaps]
 
 - ``register`` writes :data:`PLAN` with :func:`jaxpick.experiments.write_plan` (its SHA-256 and
   the time; a plan file is never rewritten). It was run once, before any test plant was
@@ -15,6 +17,12 @@
   written after the output was started), stopping at the plan's deadline; a rerun resumes.
   ``--gat`` and ``--outcome`` are the two trained rungs the plan names; the job's description
   (kept in ``plants.jsonl.meta.json``) records their paths.
+- ``report`` reads the run's plant lines (``--lines``, default ``<out>/plants.jsonl``) and
+  writes what the plan promises into ``--out``: ``ladder_report.json``, ``ladder_table.md``,
+  ``ladder_forest.png`` (:func:`jaxpick.reports.ladder.ladder_report`). It refuses lines whose
+  meta file does not record this plan's digest, a plan edited or written after the run
+  started, and plants that are not a prefix of the plan's seeds (``--allow-gaps``: report the
+  gaps instead). It harvests nothing.
 
 Nothing here runs a scheduler on the test plants except ``run``.
 """
@@ -121,7 +129,7 @@ def _job(gat: str, outcome: str):
 def main(argv=None):
   ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
   sub = ap.add_subparsers(dest="cmd", required=True)
-  for name in ("register", "check", "run"):
+  for name in ("register", "check", "run", "report"):
     p = sub.add_parser(name)
     p.add_argument("--plan", default=str(PLAN_FILE))
   r = sub.choices["run"]
@@ -130,10 +138,22 @@ def main(argv=None):
   r.add_argument("--out", default="runs/cluster_ladder")
   r.add_argument("--workers", type=int, default=None)
   r.add_argument("--address", default=None)
+  rep = sub.choices["report"]
+  rep.add_argument("--out", default="runs/cluster_ladder", help="where the report goes")
+  rep.add_argument("--lines", default=None, help="the run's plant lines (<out>/plants.jsonl)")
+  rep.add_argument("--allow-gaps", action="store_true",
+                   help="report plants that are not a prefix of the plan's seeds")
   a = ap.parse_args(argv)
   from jaxpick import experiments
   if a.cmd == "register":
     print(experiments.write_plan(a.plan, _plan()), a.plan)
+    return
+  if a.cmd == "report":
+    from jaxpick.reports import ladder
+    lines = a.lines or str(pathlib.Path(a.out) / "plants.jsonl")
+    rep = ladder.ladder_report(lines, a.plan, a.out, allow_gaps=a.allow_gaps)
+    print(rep["table"])
+    print(*rep["plots"], pathlib.Path(a.out) / "ladder_report.json")
     return
   doc = experiments.check_plan(a.plan)
   if a.cmd == "check":

@@ -21,6 +21,10 @@ commands (``docs/experiments.md``):
   :func:`mean_ci`, :func:`paired_difference`, :func:`paired_bootstrap`,
   :func:`corrected_level`, :func:`paired_t_test`, :func:`holm`, :func:`summarize`,
   :func:`ratio_of_means`.
+- **Analyses of registered plans** (:mod:`jaxpick.experiments._analysis`):
+  :func:`read_plan_lines` (a plan's run, checked: digest, runs, prefix), :class:`PlanLines`,
+  :func:`comparison_family`, :func:`ladder_analysis`, :func:`first_pick`,
+  :func:`first_pick_analysis`, :data:`REACH_HEADROOM`, :data:`FAMILY_ALPHA`.
 - **Protocols**: :func:`write_plan` / :func:`check_plan` (a plan hashed before its run),
   :func:`select_candidate` / :data:`SELECTION_RULE`, :func:`gap_test`, :func:`reproduced` /
   :data:`REPRODUCED`.
@@ -43,6 +47,10 @@ _LAZY = {
     "PLAN_KEYS": "_protocol", "REPRODUCED": "_protocol", "SELECTION_RULE": "_protocol",
     "check_plan": "_protocol", "gap_test": "_protocol", "reproduced": "_protocol",
     "select_candidate": "_protocol", "write_plan": "_protocol",
+    "FAMILY_ALPHA": "_analysis", "PlanLines": "_analysis", "REACH_HEADROOM": "_analysis",
+    "comparison_family": "_analysis", "first_pick": "_analysis",
+    "first_pick_analysis": "_analysis", "ladder_analysis": "_analysis",
+    "read_plan_lines": "_analysis",
     "WORKER_ENV": "_runner", "PlantRunError": "_runner", "RunSummary": "_runner",
     "cluster_client": "_runner", "job_key": "_runner", "per_plant_runs": "_runner",
     "read_plants": "_runner", "run_plants": "_runner",
@@ -67,6 +75,8 @@ __all__ = [
     "BENCHMARK_MODES", "DEFAULT_PLANTS", "DENSE_PLANTS",
     "PLAN_KEYS", "REPRODUCED", "SELECTION_RULE", "check_plan", "gap_test", "reproduced",
     "select_candidate", "write_plan",
+    "FAMILY_ALPHA", "PlanLines", "REACH_HEADROOM", "comparison_family", "first_pick",
+    "first_pick_analysis", "ladder_analysis", "read_plan_lines",
     "ORACLE_RUNS", "PlantContext", "SchedulerEntry", "SchedulerSpec", "make_scheduler",
     "parse_scheduler", "parse_schedulers", "register", "scheduler_help", "scheduler_names",
     "WORKER_ENV", "PlantRunError", "RunSummary", "cluster_client", "job_key", "per_plant_runs",
