@@ -203,11 +203,51 @@ def _occlusion_labels(lay: Layout, cfg: SyntheticConfig, leaf: np.ndarray) -> np
                          leaf_occlusion=cfg.leaf_occlusion, berry_occlusion=cfg.berry_occlusion)
 
 
-def _annotate(lay: Layout, cfg: SyntheticConfig, leaf: np.ndarray,
-              rng: np.random.Generator) -> np.ndarray:
-  """The simulated annotator: a stochastic sequential policy; returns order labels."""
-  n = len(lay.boxes)
-  b = lay.boxes
+@dataclasses.dataclass(frozen=True)
+class Annotator:
+  """One simulated person of :func:`annotate_order`: the weights of its utility and its
+  temperature (:func:`draw_annotator`)."""
+  isolation: float
+  free: float
+  near: float
+  right: float
+  temperature: float
+
+
+def draw_annotator(rng: np.random.Generator, config: SyntheticConfig = DEFAULT_CONFIG
+                   ) -> Annotator:
+  """A simulated person: the mean weights of ``config`` with person-to-person noise
+  (log-normal, sigma 0.35; the right-hand preference normal, 60 %), a temperature uniform
+  in ``config.annotator_temperature``. Five draws from ``rng``, in this order."""
+  iso = config.annotator_isolation * math.exp(rng.normal(0, 0.35))
+  free = config.annotator_free * math.exp(rng.normal(0, 0.35))
+  near = config.annotator_near * math.exp(rng.normal(0, 0.35))
+  right = config.annotator_right * rng.normal(1.0, 0.6)
+  return Annotator(iso, free, near, right, float(rng.uniform(*config.annotator_temperature)))
+
+
+def annotate_order(boxes, ripe, depth, leaf_cover, annotator: Annotator, *,
+                   rng: np.random.Generator, width: int) -> np.ndarray:
+  """The simulated annotator's picking order of one image: a stochastic sequential policy.
+
+  At each step it picks a ripe berry still present with probability
+  ``softmax(u / temperature)``, ``u = w_iso iso + w_free free + w_near near + w_right right``:
+  ``iso`` = tanh(gap to the nearest berry still present / 150 px), ``free`` = 1 - leaf cover
+  - the largest cover by one berry in front (clipped), ``near`` = the standardised log box
+  area (apparent size), ``right`` = the box centre's x / ``width`` - 0.5. The picked berry is
+  removed, so the cover it cast is gone at the next step.
+
+  Args:
+    boxes: (n, 4) COCO boxes, pixels; ripe: (n,) bool; depth: (n,) larger = farther;
+    leaf_cover: (n,) fraction of each box covered by leaves in front.
+    annotator: the person (:func:`draw_annotator`); rng: its choices; width: image width.
+
+  Returns:
+    (n,) int64 order labels: 1 = first pick, 0 for unripe berries.
+  """
+  b, depth, leaf = np.asarray(boxes), np.asarray(depth), np.asarray(leaf_cover)
+  ripe = np.asarray(ripe, bool)
+  n = len(b)
   c = b[:, :2] + b[:, 2:] / 2
   dxy = np.abs(c[None, :, :] - c[:, None, :])
   hyp = np.hypot(dxy[..., 0], dxy[..., 1])
@@ -217,31 +257,35 @@ def _annotate(lay: Layout, cfg: SyntheticConfig, leaf: np.ndarray,
   proj = np.where(cos > 0.5, cos, sin)
   dist = hyp - (b[:, None, 2] + b[None, :, 2]) / 2 / proj
   np.fill_diagonal(dist, np.inf)
-  # This annotator's weights (person-to-person noise) and temperature.
-  w_iso = cfg.annotator_isolation * math.exp(rng.normal(0, 0.35))
-  w_free = cfg.annotator_free * math.exp(rng.normal(0, 0.35))
-  w_near = cfg.annotator_near * math.exp(rng.normal(0, 0.35))
-  w_right = cfg.annotator_right * rng.normal(1.0, 0.6)
-  temp = rng.uniform(*cfg.annotator_temperature)
-  near = np.log(b[:, 2] * b[:, 3])
-  near = (near - near[lay.ripe].mean()) / 0.6
-  right = c[:, 0] / cfg.width - 0.5
-  present = np.ones(n, bool)
   order = np.zeros(n, np.int64)
-  for step in range(1, int(lay.ripe.sum()) + 1):
-    cover = berry_cover(b, lay.depth, present).max(axis=1)
+  if not ripe.any():
+    return order
+  a = annotator
+  near = np.log(b[:, 2] * b[:, 3])
+  near = (near - near[ripe].mean()) / 0.6
+  right = c[:, 0] / width - 0.5
+  present = np.ones(n, bool)
+  for step in range(1, int(ripe.sum()) + 1):
+    cover = berry_cover(b, depth, present).max(axis=1)
     free = 1.0 - np.clip(leaf + cover, 0, 1)
     md = np.where(present[None, :], dist, np.inf).min(axis=1)
     iso = np.tanh(np.where(np.isinf(md), 300.0, md) / 150.0)
-    u = w_iso * iso + w_free * free + w_near * near + w_right * right
-    cand = present & lay.ripe
-    logits = np.where(cand, u / temp, -np.inf)
+    u = a.isolation * iso + a.free * free + a.near * near + a.right * right
+    cand = present & ripe
+    logits = np.where(cand, u / a.temperature, -np.inf)
     p = np.exp(logits - logits[cand].max())
     p /= p.sum()
     i = int(rng.choice(n, p=p))
     order[i] = step
     present[i] = False
   return order
+
+
+def _annotate(lay: Layout, cfg: SyntheticConfig, leaf: np.ndarray,
+              rng: np.random.Generator) -> np.ndarray:
+  """The simulated annotator of a generated scene (each scene draws its own person)."""
+  return annotate_order(lay.boxes, lay.ripe, lay.depth, leaf, draw_annotator(rng, cfg),
+                        rng=rng, width=cfg.width)
 
 
 def generate_layout(seed: int, index: int = 0, config: SyntheticConfig = DEFAULT_CONFIG):

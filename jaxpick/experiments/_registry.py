@@ -7,6 +7,11 @@ A scheduler spec is a string ``[label=]name[:arg]``:
   one-line rules (:data:`jaxpick.schedule.RULES`);
 - ``nearest``: the depth rule (nearest observed berry first);
 - ``random``: a uniformly random order (its generator seeded with the plant's seed);
+- ``leftmost``, ``annotator``: the source's first-pick policies "leftest" and "annotated"
+  (``success_of_picking/different_scheduling_choices.py``; its "rightest" is ``rightmost``):
+  the smallest left box edge first, and the simulated annotator of the synthetic scenes
+  (:func:`jaxpick.data.synthetic.annotate_order`, one simulated person per plant) picking
+  from the camera's view;
 - ``gat:DIR``: a trained GAT work dir (static or sequential, ensemble or one model);
 - ``outcome:DIR``: the outcome scorer (``jaxpick-outcomes train``);
 - ``expected_oracle[:N]``: the expected-outcome oracle, the ordering ceiling (N roll-outs per
@@ -22,11 +27,11 @@ Adding a scheduler is one registration::
 
     from jaxpick import experiments
 
-    @experiments.register("leftmost", doc="smallest left edge first")
-    def _leftmost(ctx, arg):
-      return lambda scene: np.flatnonzero(scene.ripe)[np.argsort(scene.boxes[scene.ripe, 0])]
+    @experiments.register("topmost", doc="smallest top edge first")
+    def _topmost(ctx, arg):
+      return lambda scene: np.flatnonzero(scene.ripe)[np.argsort(scene.boxes[scene.ripe, 1])]
 
-after which ``--schedulers leftmost`` works in every command that takes schedulers (in a
+after which ``--schedulers topmost`` works in every command that takes schedulers (in a
 module the workers import: a registration made in ``__main__`` of a driver script reaches
 Dask workers only when the script is importable; see ``docs/experiments.md``).
 """
@@ -236,6 +241,49 @@ for _r, _d in _RULE_DOCS.items():
 def _nearest(ctx, arg):
   from jaxpick.schedule import nearest_order
   return nearest_order
+
+
+@register("leftmost", doc="smallest left box edge first (the source's 'leftest' first pick)")
+def _leftmost(ctx, arg):
+  from jaxpick.schedule import leftmost_order
+  return leftmost_order
+
+
+ANNOTATOR_STREAM = 24
+"""The second entry of the annotator scheduler's seed, ``SeedSequence([plant, 24])``: its
+person and its choices are a stream of their own, apart from ``random``'s."""
+
+
+class AnnotatorScheduler:
+  """The simulated annotator of the synthetic scenes (:mod:`jaxpick.data.synthetic`) as a
+  scheduler: one person per plant (:func:`~jaxpick.data.synthetic.draw_annotator`), whose
+  sequential stochastic order (:func:`~jaxpick.data.synthetic.annotate_order`) is taken on
+  the camera's view: the detections' boxes, ripeness and depths and the leaf cover of each
+  box (``observes``: the harvest passes the :class:`jaxpick.pipeline.Observation`; nothing of
+  the true plant). Each call (each view of a Pick-One harvest) draws the person's choices
+  again from its generator, seeded by the plant (``SeedSequence([plant,``
+  :data:`ANNOTATOR_STREAM` ``])``).
+  """
+  observes = True
+
+  def __init__(self, plant: int):
+    from jaxpick.data import synthetic
+    self._rng = np.random.default_rng(np.random.SeedSequence([int(plant), ANNOTATOR_STREAM]))
+    self.person = synthetic.draw_annotator(self._rng)
+
+  def __call__(self, scene, *, obs=None):
+    from jaxpick.data import synthetic
+    if obs is None:
+      raise ValueError("annotator: needs the camera's observation (its leaf cover); call it "
+                       "as scheduler(scene, obs=Observation)")
+    order = synthetic.annotate_order(scene.boxes, scene.ripe, obs.depth, obs.leaf_cover,
+                                     self.person, rng=self._rng, width=scene.width)
+    r = np.flatnonzero(scene.ripe)
+    return r[np.argsort(order[r], kind="stable")].astype(np.int64)
+
+
+register("annotator", doc="the simulated annotator (one person per plant) on the camera's view "
+         "(the source's 'annotated' first pick)")(lambda ctx, arg: AnnotatorScheduler(ctx.plant))
 
 
 @register("random", doc="uniformly random order (generator seeded with the plant seed)")

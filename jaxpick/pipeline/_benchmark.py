@@ -270,7 +270,9 @@ def harvest_physical(plant_sim: sim.PlantSim, library: ProMPLibrary, scheduler, 
   A scheduler is ``scene -> ripe detections, best first``. One with a true ``privileged``
   attribute (a measuring stick such as :class:`jaxpick.pipeline.ExpectedOutcomeOracle`) is
   called as ``scheduler(scene, obs=Observation, scene3d=PlantScene, state=PlantState)``: it
-  also sees the true plant.
+  also sees the true plant. One with a true ``observes`` attribute (the simulated annotator,
+  which looks at the leaves in the image) is called as ``scheduler(scene, obs=Observation)``:
+  the camera's whole view (leaf cover too), nothing of the true plant.
 
   With ``cfg.backend="mjx"`` the reaches run in MJX through ``mjx_fn``
   (:func:`jaxpick.sim.make_mjx_executor` of this plant, built here when None; it compiles per
@@ -308,6 +310,8 @@ def harvest_physical(plant_sim: sim.PlantSim, library: ProMPLibrary, scheduler, 
   def order_of(obs, scene, state):
     if getattr(scheduler, "privileged", False):  # an upper bound that sees the true plant
       order = scheduler(obs.scene, obs=obs, scene3d=scene, state=state)
+    elif getattr(scheduler, "observes", False):  # the whole camera view, not the plant
+      order = scheduler(obs.scene, obs=obs)
     else:
       order = scheduler(obs.scene)
     order = np.asarray(order, np.int64).reshape(-1)

@@ -26,7 +26,8 @@ from jaxpick.schedule.heuristics import (
     easiness_scores_padded, min_distances, min_max_order, min_max_ranks, occlusion_scores,
     order_to_ranks, random_ranks, ranks_to_order, box_uniforms, HEURISTIC_METHODS,
     heuristic_ranks)
-from jaxpick.schedule.rules import RULES, nearest_order, occlusion_class, rule_order, rule_ranks
+from jaxpick.schedule.rules import (RULES, leftmost_order, nearest_order, occlusion_class,
+                                    rule_order, rule_ranks)
 from jaxpick.schedule.protocol import (BASELINES, baseline_ranks, evaluate_ranks, grouped_folds,
                                        paired_difference, scene_scores, summarize)
 from jaxpick.schedule.metrics import OrderMetrics, kendall_tau, order_metrics, order_metrics_padded
@@ -39,7 +40,7 @@ __all__ = [
     "easiness_source_order",
     "order_to_ranks", "ranks_to_order", "order_metrics", "OrderMetrics", "order_metrics_padded", "kendall_tau",
     "DEFAULT_DIAG", "LEAF_SCORE", "BERRY_SCORE",
-    "RULES", "occlusion_class", "rule_order", "rule_ranks", "nearest_order",
+    "RULES", "occlusion_class", "rule_order", "rule_ranks", "nearest_order", "leftmost_order",
     "BASELINES", "baseline_ranks", "evaluate_ranks", "grouped_folds", "paired_difference",
     "scene_scores", "summarize", "HEURISTIC_METHODS", "heuristic_ranks",
 ]

@@ -99,6 +99,16 @@ def nearest_order(scene: Scene) -> np.ndarray:
   return r[np.lexsort((b[:, 1], b[:, 0], np.asarray(scene.depth)[r]))]
 
 
+def leftmost_order(scene: Scene) -> np.ndarray:
+  """The source's "leftest" first pick as an order: the ripe berries by increasing left box
+  edge ``x`` (ties: top edge ``y``, then listing), first pick first. Not one of
+  :data:`RULES` (the leak-free rules fitted to the human orders): the mirror of
+  ``rightmost`` for the source's policy comparison."""
+  r = np.flatnonzero(scene.ripe)
+  b = np.asarray(scene.boxes)[r]
+  return r[np.lexsort((b[:, 1], b[:, 0]))].astype(np.int64)
+
+
 def rule_order(scene: Scene, rule: str, *, key: PRNGKey | None = None) -> np.ndarray:
   """Order of one scene under ``rule``: indices of its ripe berries, first pick first."""
   if rule not in RULES:

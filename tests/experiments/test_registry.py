@@ -49,19 +49,19 @@ def test_register_adds_a_scheduler_every_command_can_name(monkeypatch):
   from jaxpick.experiments import _registry
   monkeypatch.setattr(_registry, "_REGISTRY", dict(_registry._REGISTRY))
 
-  @experiments.register("leftmost", doc="smallest left edge first")
-  def _leftmost(ctx, arg):
-    return lambda scene: np.flatnonzero(scene.ripe)[np.argsort(scene.boxes[scene.ripe, 0])]
+  @experiments.register("topmost", doc="smallest top edge first")
+  def _topmost(ctx, arg):
+    return lambda scene: np.flatnonzero(scene.ripe)[np.argsort(scene.boxes[scene.ripe, 1])]
 
-  assert "leftmost" in experiments.scheduler_names()
-  assert "smallest left edge first" in experiments.scheduler_help()
-  fn = experiments.make_scheduler("leftmost", None)
+  assert "topmost" in experiments.scheduler_names()
+  assert "smallest top edge first" in experiments.scheduler_help()
+  fn = experiments.make_scheduler("topmost", None)
   scene = Scene(file_name="s", width=100, height=100,
-                boxes=np.array([[50, 0, 5, 5], [10, 0, 5, 5], [30, 0, 5, 5]], np.float32),
+                boxes=np.array([[0, 50, 5, 5], [0, 10, 5, 5], [0, 30, 5, 5]], np.float32),
                 ripe=np.ones(3, bool), occlusion=np.zeros(3, np.int64), order=np.zeros(3, int))
   assert fn(scene).tolist() == [1, 2, 0]
   with pytest.raises(ValueError, match="registered already"):
-    experiments.register("leftmost", doc="again")(_leftmost)
+    experiments.register("topmost", doc="again")(_topmost)
   with pytest.raises(ValueError, match="identifier"):
     experiments.register("left most", doc="x")
 
@@ -134,3 +134,46 @@ def test_the_oracles_need_the_physical_plant():
   ctx = experiments.PlantContext(0, None, None, jax.random.key(0), CFG)
   assert experiments.make_scheduler("noisy_oracle", ctx) == "noisy_oracle"
   assert dataclasses.is_dataclass(ctx)
+
+
+def test_the_source_first_pick_policies_by_name():
+  """leftmost (the source's "leftest") and annotator (its "annotated" first pick: the
+  synthetic scenes' simulated annotator on the camera's view)."""
+  import types
+  from jaxpick.data import synthetic
+  boxes = np.array([[300, 100, 40, 40], [20, 300, 40, 40], [20, 100, 40, 40],
+                    [900, 400, 40, 40], [600, 200, 40, 40]], np.float32)
+  scene = Scene(file_name="s", width=1280, height=720, boxes=boxes,
+                ripe=np.array([1, 1, 1, 0, 1], bool), occlusion=np.array([3, 3, 3, -1, 3]),
+                order=np.zeros(5, int), depth=np.full(5, 0.3))
+  assert experiments.make_scheduler("leftmost", None)(scene).tolist() == [2, 1, 0, 4]
+  assert schedule.leftmost_order(scene).tolist() == [2, 1, 0, 4]
+  ctx = experiments.PlantContext(7, None, None, jax.random.key(0), CFG)
+  ann = experiments.make_scheduler("annotator", ctx)
+  assert ann.observes and not getattr(ann, "privileged", False)
+  obs = types.SimpleNamespace(depth=scene.depth, leaf_cover=np.zeros(5))
+  first = ann(scene, obs=obs)
+  assert sorted(first.tolist()) == [0, 1, 2, 4]            # every ripe detection, once
+  again = experiments.make_scheduler("annotator", ctx)(scene, obs=obs)
+  assert again.tolist() == first.tolist()                  # one person and stream per plant
+  with pytest.raises(ValueError, match="observation"):
+    ann(scene)
+  # The person prefers free, right-hand berries: with the right-hand one under leaves, the
+  # free one on its left is first far more often, over many plants (people).
+  leafy = types.SimpleNamespace(depth=scene.depth, leaf_cover=np.array([0, 0, 0, 0, 0.95]))
+  firsts = [experiments.make_scheduler(
+      "annotator", experiments.PlantContext(p, None, None, None, CFG))(scene, obs=leafy)[0]
+      for p in range(200)]
+  assert np.mean(np.array(firsts) == 0) > np.mean(np.array(firsts) == 4)
+  free = [experiments.make_scheduler(
+      "annotator", experiments.PlantContext(p, None, None, None, CFG))(scene, obs=obs)[0]
+      for p in range(200)]
+  assert np.bincount(free).argmax() == 4                   # the rightmost, free: most often
+  # The scheduler is the generator's annotator: the same person and choices give the
+  # same order as annotate_order on those inputs.
+  rng = np.random.default_rng(np.random.SeedSequence([7, experiments._registry.ANNOTATOR_STREAM]))
+  person = synthetic.draw_annotator(rng)
+  labels = synthetic.annotate_order(boxes, scene.ripe, scene.depth, np.zeros(5), person,
+                                    rng=rng, width=1280)
+  r = np.flatnonzero(scene.ripe)
+  assert r[np.argsort(labels[r])].tolist() == first.tolist()
