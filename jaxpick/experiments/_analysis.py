@@ -235,8 +235,8 @@ def first_pick_analysis(lines: PlanLines, *, level: float = 0.95,
   - ``runs``: ``{run: {"success": mean_ci of the 0/1 first-pick success, "yield":
     mean_ci of the Pick-One yield (descriptive)}}``;
   - ``pairs``: ``{"a - b": {"a", "b", "success": paired_difference, "p": two-sided paired
-    t-test of success, "p_holm", "reject"}}`` for every pair of runs in the plan's order,
-    Holm over all the pairs;
+    t-test of success, "p_holm", "reject"}}`` for the plan's ``comparisons.pairs`` (default:
+    every pair of runs in the plan's order), Holm over all the pairs;
   - ``same_first_pick``: for each pair, the fraction of plants where both chose the same berry;
   - ``plants``, ``plants_with_a_first_pick``, ``plan``.
   """
@@ -255,7 +255,12 @@ def first_pick_analysis(lines: PlanLines, *, level: float = 0.95,
                       "yield": mean_ci(_values(lines.per_plant, r, used, "yield"), level)}
                   for r in runs},
          "pairs": {}, "same_first_pick": {}}
-  pairs = list(itertools.combinations(runs, 2))
+  named = plan.get("comparisons", {}).get("pairs")
+  pairs = ([tuple(x.split(" - ")) for x in named] if named
+           else list(itertools.combinations(runs, 2)))
+  unknown = [x for pr in pairs for x in pr if x not in runs]
+  if unknown:
+    raise ValueError(f"first_pick_analysis: the plan's pairs name runs {unknown} it has not")
   for a, b in pairs:
     name = f"{a} - {b}"
     out["pairs"][name] = {"a": a, "b": b,

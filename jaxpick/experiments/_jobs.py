@@ -116,6 +116,9 @@ class HarvestJob:
 LADDER_TEST_PLANTS = range(300_000, 301_200)
 """The test plants of the registered ladder on the cluster physics
 (``benchmarks/plans/cluster_ladder.json``): never labelled."""
+POLICY_TEST_PLANTS = range(302_000, 303_000)
+"""The plants of the registered first-pick policy comparison
+(``benchmarks/plans/cluster_policies.json``): never labelled."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -158,6 +161,11 @@ class LabelJob:
       raise ValueError(f"LabelJob: plants {ladder[:5]} are the registered cluster ladder's test "
                        "plants 300,000..301,199 (benchmarks/plans/cluster_ladder.json); label "
                        "disjoint seeds")
+    policy = [int(p) for p in plants if int(p) in POLICY_TEST_PLANTS]
+    if policy:
+      raise ValueError(f"LabelJob: plants {policy[:5]} are the registered first-pick policy "
+                       "comparison's plants 302,000..302,999 "
+                       "(benchmarks/plans/cluster_policies.json); label disjoint seeds")
 
   def run(self, plant: int) -> dict:
     """The label file's line of ``plant`` (``docs/outcomes.md``)."""
