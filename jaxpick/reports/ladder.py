@@ -165,7 +165,8 @@ def plot_policies(rep: dict, path) -> str:
   ax.set_yticks(range(len(names)), [n.replace("/pick_one", "") for n in names], fontsize=8)
   ax.invert_yaxis()
   ax.set_xlabel("first-pick success difference (a - b), paired, 95 % CI (red: Holm rejects)")
-  ax.set_title(f"{rep['plan']['title']}: {rep['plants_with_a_first_pick']} plants", fontsize=9)
+  ax.set_title(f"the source's first-pick policies, cluster physics: "
+               f"{rep['plants_with_a_first_pick']} plants", fontsize=9)
   return _plots.save(fig, path)
 
 
