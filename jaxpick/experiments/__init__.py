@@ -15,8 +15,9 @@ commands (``docs/experiments.md``):
 - **Plant runs** on Dask distributed: :func:`run_plants` (one task per plant, results written
   once by the driver, resumable, retried, one progress bar), :func:`cluster_client` (an
   embedded local cluster, or ``address=`` of a running one), :class:`RunSummary`,
-  :class:`PlantRunError`, :data:`WORKER_ENV`, :func:`compilation_cache_dir`; reading results: :func:`read_plants`,
-  :func:`per_plant_runs`.
+  :class:`PlantRunError`, :data:`WORKER_ENV` (workers pinned to a core each:
+  :mod:`jaxpick._affinity`), :func:`compilation_cache_dir`; reading results:
+  :func:`read_plants`, :func:`per_plant_runs`.
 - **Statistics**, once (:mod:`jaxpick.stats`, re-exported): :func:`mean_se`,
   :func:`mean_ci`, :func:`paired_difference`, :func:`paired_bootstrap`,
   :func:`corrected_level`, :func:`paired_t_test`, :func:`holm`, :func:`summarize`,
@@ -52,8 +53,8 @@ _LAZY = {
     "first_pick_analysis": "_analysis", "ladder_analysis": "_analysis",
     "read_plan_lines": "_analysis",
     "WORKER_ENV": "_runner", "PlantRunError": "_runner", "RunSummary": "_runner",
-    "cluster_client": "_runner", "compilation_cache_dir": "_runner", "job_key": "_runner", "per_plant_runs": "_runner",
-    "read_plants": "_runner", "run_plants": "_runner",
+    "cluster_client": "_runner", "compilation_cache_dir": "_runner", "job_key": "_runner",
+    "per_plant_runs": "_runner", "read_plants": "_runner", "run_plants": "_runner",
 }
 
 
