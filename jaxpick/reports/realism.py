@@ -4,7 +4,7 @@ Two halves:
 - :func:`generator_statistics`: what the camera sees of generated plants (their generated
   pose, :func:`jaxpick.pipeline.observe` from the view pose of their ripe berries) against the
   real annotations: berries per scene, occlusion mix, spacing, unripe box sizes;
-- :func:`benchmark_rates`: pick success, damage and loss rates from a benchmark folder's plant
+- :func:`plant_rates` (per plant) and :func:`benchmark_rates` (means): pick success, damage and loss rates from a benchmark folder's plant
   lines (``jaxpick-harvest --benchmark``), with 95 % t-intervals over plants.
 
 Run ``python -m jaxpick.reports.realism [--plants 300] [--bench runs/bench_cluster]
@@ -53,22 +53,27 @@ def generator_statistics(scenes) -> dict:
   return st
 
 
-def benchmark_rates(out_dir, run: str = "min_max/pick_one") -> dict:
-  """Per-plant rates of one benchmark run, means and 95 % t-intervals over plants.
+ATTEMPT_MODES = ("picked", "no feasible reach", "no grasp", "slipped before the calyx broke",
+                 "detached, then slipped (dropped)", "held, not detached",
+                 "not back at the view pose")
+"""The outcomes an attempt of the cluster physics is counted under (:func:`plant_rates`)."""
+
+
+def plant_rates(lines, run: str = "min_max/pick_one") -> dict:
+  """Per-plant rates of one run over benchmark plant lines (those holding ``run``).
 
   Returns:
-    ``{"plants", "attempts", "modes" (attempts by outcome, from the cluster physics' flags),
-    "success" (undamaged picks / attempts, attempts without a
-    feasible reach included), "picked" (picks / attempts), "ripe_damage" (damaged ripe /
-    ripe), "loss" (lost berries / berries)}``; each rate a :func:`jaxpick.stats.mean_ci`.
+    ``{"plants" (seeds, in line order), "attempts" (total), "modes" (attempts by outcome,
+    :data:`ATTEMPT_MODES`, from the cluster physics' flags), "success" ({plant: undamaged
+    picks / attempts}, attempts without a feasible reach included; plants with no attempt
+    left out), "picked" ({plant: picks / attempts}), "ripe_damage" ({plant: damaged ripe /
+    ripe}), "loss" ({plant: lost berries / berries})}``.
   """
-  from jaxpick.reports.benchmark import load_plants
-  lines = [ln for ln in load_plants(out_dir) if run in ln["runs"]]
-  succ, picked, dmg, loss, n_att = [], [], [], [], 0
-  modes = dict.fromkeys(("picked", "no feasible reach", "no grasp",
-                         "slipped before the calyx broke", "detached, then slipped (dropped)",
-                         "held, not detached", "not back at the view pose"), 0)
+  lines = [ln for ln in lines if run in ln["runs"]]
+  succ, picked, dmg, loss, n_att = {}, {}, {}, {}, 0
+  modes = dict.fromkeys(ATTEMPT_MODES, 0)
   for ln in lines:
+    p = int(ln["plant"])
     att = ln["picks"][run]
     n_att += len(att)
     for _, o in att:
@@ -84,15 +89,30 @@ def benchmark_rates(out_dir, run: str = "min_max/pick_one") -> dict:
     if att:
       ok = [a[1] is not None and a[1][0] == 1 and a[1][1] == 0 for a in att]
       pk = [a[1] is not None and a[1][0] == 1 for a in att]
-      succ.append(np.mean(ok))
-      picked.append(np.mean(pk))
+      succ[p] = float(np.mean(ok))
+      picked[p] = float(np.mean(pk))
     m = ln["runs"][run]
-    dmg.append(m["ripe_damaged"] / max(m["ripe"], 1))
-    loss.append(m["lost"] / max(m["ripe"] + m["unripe"], 1))
-  return {"plants": len(lines), "attempts": n_att, "modes": modes,
-          "success": stats.mean_ci(succ),
-          "picked": stats.mean_ci(picked), "ripe_damage": stats.mean_ci(dmg),
-          "loss": stats.mean_ci(loss)}
+    dmg[p] = m["ripe_damaged"] / max(m["ripe"], 1)
+    loss[p] = m["lost"] / max(m["ripe"] + m["unripe"], 1)
+  return {"plants": [int(ln["plant"]) for ln in lines], "attempts": n_att, "modes": modes,
+          "success": succ, "picked": picked, "ripe_damage": dmg, "loss": loss}
+
+
+def benchmark_rates(out_dir, run: str = "min_max/pick_one") -> dict:
+  """Per-plant rates of one benchmark run, means and 95 % t-intervals over plants.
+
+  Returns:
+    ``{"plants", "attempts", "modes" (attempts by outcome, from the cluster physics' flags),
+    "success" (undamaged picks / attempts, attempts without a
+    feasible reach included), "picked" (picks / attempts), "ripe_damage" (damaged ripe /
+    ripe), "loss" (lost berries / berries)}``; each rate a :func:`jaxpick.stats.mean_ci`
+    of :func:`plant_rates`.
+  """
+  from jaxpick.reports.benchmark import load_plants
+  r = plant_rates(load_plants(out_dir), run)
+  return {"plants": len(r["plants"]), "attempts": r["attempts"], "modes": r["modes"],
+          **{k: stats.mean_ci(list(r[k].values()))
+             for k in ("success", "picked", "ripe_damage", "loss")}}
 
 
 def _fmt(v, k=3):
