@@ -21,7 +21,7 @@ def _script():
   return mod
 
 
-def test_the_registered_plan_holds_and_names_the_runs(tmp_path):
+def test_the_registered_plan_holds_and_names_the_runs(tmp_path, monkeypatch):
   doc = experiments.check_plan(PLAN)
   plan = doc["plan"]
   assert set(experiments.PLAN_KEYS) <= set(plan)
@@ -37,6 +37,7 @@ def test_the_registered_plan_holds_and_names_the_runs(tmp_path):
   # The job the run builds has exactly the plan's runs (trained rungs: any folders here).
   (tmp_path / "gat").mkdir()
   (tmp_path / "outcome").mkdir()
+  monkeypatch.chdir(tmp_path)   # no runs/demos/demos.npz here (a main job's would be refused)
   job = mod._job(str(tmp_path / "gat"), str(tmp_path / "outcome"))
   assert job.runs() == plan["runs"] and job.cfg == pipeline.BenchmarkConfig(physics="cluster")
   assert job.seed == 0 and job.plant_config is None and job.demos is None

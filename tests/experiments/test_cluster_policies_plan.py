@@ -26,7 +26,7 @@ def _script():
   return mod
 
 
-def test_the_registered_plan_holds_and_names_the_runs():
+def test_the_registered_plan_holds_and_names_the_runs(tmp_path, monkeypatch):
   doc = experiments.check_plan(PLAN)
   plan = doc["plan"]
   assert set(experiments.PLAN_KEYS) <= set(plan)
@@ -39,6 +39,7 @@ def test_the_registered_plan_holds_and_names_the_runs():
   assert "Holm" in plan["correction"] and len(plan["comparisons"]["pairs"]) == 6
   assert plan["physics"] == {**ladder_plan["plan"]["physics"], "note": plan["physics"]["note"]}
   mod = _script()
+  monkeypatch.chdir(tmp_path)   # the run refuses a folder holding runs/demos/demos.npz
   job = mod._job()
   assert plan["runs"] == mod.RUNS == job.runs() == [
       "annotator/pick_one", "leftmost/pick_one", "rightmost/pick_one", "random/pick_one"]
@@ -133,3 +134,12 @@ def test_the_policy_report_on_synthetic_lines(tmp_path):
   other = _write(tmp_path / "other", lines, experiments.check_plan(LADDER)["sha256"], runs)
   with pytest.raises(ValueError, match="not run under this plan"):
     ladder.policies_report(other, PLAN, tmp_path / "o2")
+
+
+def test_the_run_refuses_a_folder_whose_demonstrations_would_replace_the_plans(tmp_path,
+                                                                              monkeypatch):
+  monkeypatch.chdir(tmp_path)
+  (tmp_path / "runs" / "demos").mkdir(parents=True)
+  (tmp_path / "runs" / "demos" / "demos.npz").write_bytes(b"")
+  with pytest.raises(SystemExit, match="demos.npz exists"):
+    _script()._job()
