@@ -1,6 +1,7 @@
 """Test configuration in the equinox manner: strict promotion, explicit keys, fast profiles."""
 
 import os
+import pathlib
 
 import jax
 import pytest
@@ -8,6 +9,15 @@ from hypothesis import HealthCheck, settings
 
 jax.config.update("jax_numpy_dtype_promotion", "strict")
 jax.config.update("jax_numpy_rank_promotion", "raise")
+
+# One persistent compilation cache for the session's pytest-xdist workers and the commands the
+# tests start (they inherit the variable): many modules compile the same planner and
+# simulation programs, and a program one process compiled (in over a second, JAX's default
+# threshold) is loaded by the others. A clean clone starts with it empty.
+_JAX_CACHE = os.environ.setdefault(
+    "JAX_COMPILATION_CACHE_DIR",
+    str(pathlib.Path(__file__).resolve().parents[1] / ".pytest_cache" / "jax"))
+jax.config.update("jax_compilation_cache_dir", _JAX_CACHE)
 
 settings.register_profile(
     "dev", max_examples=25, deadline=None,

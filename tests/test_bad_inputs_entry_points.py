@@ -749,6 +749,7 @@ SEQ_CASES = {
 }
 
 
+@pytest.mark.xdist_group("seq_run")   # the module fixture, built once
 @pytest.mark.parametrize("case", sorted(SEQ_CASES))
 def test_sequential_checkpoint(seq_run, tmp_path, case):
   from jaxpick.train import CheckpointError, ConfigError, restore_sequential
@@ -760,6 +761,7 @@ def test_sequential_checkpoint(seq_run, tmp_path, case):
   _one_line(e, str(wd), needle)
 
 
+@pytest.mark.xdist_group("seq_run")   # the module fixture, built once
 def test_sequential_checkpoint_through_evaluate(seq_run, tmp_path, monkeypatch, capsys):
   """A command that reads a run (``jaxpick-eval --checkpoint``) says it in one line."""
   from jaxpick.data import Scene, save_coco

@@ -11,6 +11,9 @@ from scipy import stats
 from jaxpick import experiments, pipeline, sim, stats as jstats
 from jaxpick.reports import benchmark as bench_report
 
+pytestmark = pytest.mark.xdist_group("reach_benchmark")   # its fixtures built once, on one worker
+
+
 CFG = pipeline.BenchmarkConfig(num_samples=4, num_steps=90, approach_steps=20, hold_steps=3)
 
 

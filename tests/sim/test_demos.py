@@ -10,6 +10,9 @@ from jaxpick import sim
 from jaxpick.data.scene import DatasetError
 
 
+pytestmark = pytest.mark.xdist_group("sim_demos")   # its fixture built once, on one worker
+
+
 @pytest.fixture(scope="module")
 def demos(menagerie):
   return sim.make_demos(key=jax.random.key(0), n_per_target=2, n_berries=2, t_min=20, t_max=40)

@@ -57,14 +57,18 @@ def results(batch):
   return {"mujoco": sim.validate(traj, targets, scene=scene, backend="mujoco").as_numpy()}
 
 
-def test_mjx(batch, results, tmp_path):
-  """MJX equals MuJoCo C, and the 4-device sharded run equals the one-device run.
+def test_mjx(batch, results):
+  """MJX equals MuJoCo C."""
+  traj, targets, scene = batch
+  _check_backends_agree(dict(results, mjx=sim.validate(traj, targets, scene=scene,
+                                                       backend="mjx").as_numpy()))
 
-  One test, so that MJX compiles once per process even under pytest-xdist.
-  """
+
+def test_sharded_mjx_and_mujoco_equal_the_one_device_run(batch, results, tmp_path):
+  """The 4-device sharded run (a fresh process, which loads MJX's programs from the session's
+  compilation cache or compiles them) equals the one-device run of both backends."""
   traj, targets, scene = batch
   results = dict(results, mjx=sim.validate(traj, targets, scene=scene, backend="mjx").as_numpy())
-  _check_backends_agree(results)
   _check_sharded_equals_unsharded(batch, results, tmp_path)
 
 
