@@ -33,7 +33,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import datetime
 import pathlib
 
 PLAN_FILE = pathlib.Path(__file__).parent / "plans" / "cluster_policies.json"
@@ -156,16 +155,12 @@ def main(argv=None):
     print(out["table"])
     print(*out["plots"], pathlib.Path(a.out) / "policies_report.json")
     return
-  doc = experiments.check_plan(a.plan)
   if a.cmd == "check":
+    doc = experiments.check_plan(a.plan)
     print(doc["sha256"], doc["written"], a.plan)
     return
-  plan = doc["plan"]
-  deadline = datetime.datetime.fromisoformat(plan["stopping"]["deadline"]).timestamp()
-  plants = range(plan["plants"]["first"], plan["plants"]["last"] + 1)
-  s = experiments.run_plants(_job(), plants, pathlib.Path(a.out) / "plants.jsonl",
-                             workers=a.workers, address=a.address, deadline=deadline,
-                             plan=a.plan, desc="cluster policies")
+  s = experiments.run_plan(_job(), a.plan, pathlib.Path(a.out) / "plants.jsonl",
+                           workers=a.workers, address=a.address, desc="cluster policies")
   print(f"{s.path}: {s.written} plants written ({s.done_before} there before, {s.skipped} not "
         f"started) on {s.workers} worker(s) in {s.seconds:.1f} s")
 

@@ -85,6 +85,26 @@ def check_plan(path, outputs: Sequence = ()) -> dict:
   return doc
 
 
+def run_plan(job, plan_file, path, **runner):
+  """Harvests a registered plan's plants (``plan["plants"]["first"]..["last"]``) with ``job``
+  into ``path`` until the plan's deadline (``plan["stopping"]["deadline"]``), under the plan
+  (:func:`jaxpick.experiments.run_plants` with ``plan=``: refused if it was edited or written
+  after the output was started); ``runner``: the other arguments of ``run_plants``
+  (``workers``, ``address``, ``desc``, ...). A rerun resumes.
+
+  Returns:
+    The run's :class:`jaxpick.experiments.RunSummary`.
+
+  Raises:
+    ValueError: the plan does not check (:func:`check_plan`).
+  """
+  from jaxpick.experiments._runner import run_plants
+  plan = check_plan(plan_file)["plan"]
+  deadline = datetime.datetime.fromisoformat(plan["stopping"]["deadline"]).timestamp()
+  plants = range(plan["plants"]["first"], plan["plants"]["last"] + 1)
+  return run_plants(job, plants, path, deadline=deadline, plan=plan_file, **runner)
+
+
 def gap_test(per_plant: dict, run: str = "outcome/pick_one", base: str = "min_max/pick_one",
              oracle: str = "oracle", level: float = 0.95) -> dict:
   """The acceptance test: does ``run`` close at least half of the yield gap between ``base``

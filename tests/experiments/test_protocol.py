@@ -46,3 +46,15 @@ def test_a_run_names_its_plan_and_a_late_plan_is_refused(tmp_path):
   experiments.write_plan(late, PLAN)
   with pytest.raises(ValueError, match="a plan must come before its run"):
     experiments.run_plants(Toy(), [0, 1], late_out, workers=0, plan=late)
+
+
+def test_run_plan_harvests_the_plans_plants_under_it(tmp_path):
+  plan = tmp_path / "plan.json"
+  experiments.write_plan(plan, {**PLAN, "plants": {"first": 5, "last": 8, "count": 4},
+                                "stopping": {"deadline": "2999-01-01T00:00:00+00:00"}})
+  out = tmp_path / "runs.jsonl"
+  s = experiments.run_plan(Toy(), plan, out, workers=0, progress=False)
+  assert s.written == 4
+  assert sorted(json.loads(x)["plant"] for x in out.read_text().splitlines()) == [5, 6, 7, 8]
+  meta = json.loads(out.with_name(out.name + ".meta.json").read_text())
+  assert meta["plans"][str(plan)] == experiments.check_plan(plan)["sha256"]
