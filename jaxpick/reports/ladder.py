@@ -117,15 +117,24 @@ def ladder_report(lines_path, plan_file, out_dir, *, allow_gaps: bool = False,
     ValueError: lines that are not a run of this plan (see ``read_plan_lines``).
   """
   from jaxpick import experiments
-  lines = experiments.read_plan_lines(lines_path, plan_file, allow_gaps=allow_gaps)
-  rep = experiments.ladder_analysis(lines)
+  return _write_report("ladder", experiments.ladder_analysis, format_ladder_table, plot_forest,
+                       lines_path, plan_file, out_dir, allow_gaps=allow_gaps, plots=plots)
+
+
+def _write_report(name, analyse, table, plot, lines_path, plan_file, out_dir, *,
+                  allow_gaps: bool, plots: bool) -> dict:
+  """A registered plan's report: its lines read and checked
+  (:func:`jaxpick.experiments.read_plan_lines`), ``analyse``-d, written as
+  ``<name>_report.json``, ``<name>_table.md`` (``table``) and ``<name>_forest.png`` (``plot``)."""
+  from jaxpick import experiments
+  rep = analyse(experiments.read_plan_lines(lines_path, plan_file, allow_gaps=allow_gaps))
   rep["lines"] = str(lines_path)
-  rep["table"] = format_ladder_table(rep)
+  rep["table"] = table(rep)
   out = pathlib.Path(out_dir)
   out.mkdir(parents=True, exist_ok=True)
-  rep["plots"] = [plot_forest(rep, out / "ladder_forest.png")] if plots else []
-  (out / "ladder_table.md").write_text(rep["table"] + "\n")
-  (out / "ladder_report.json").write_text(json.dumps(rep, indent=1))
+  rep["plots"] = [plot(rep, out / f"{name}_forest.png")] if plots else []
+  (out / f"{name}_table.md").write_text(rep["table"] + "\n")
+  (out / f"{name}_report.json").write_text(json.dumps(rep, indent=1))
   return rep
 
 
@@ -176,16 +185,9 @@ def policies_report(lines_path, plan_file, out_dir, *, allow_gaps: bool = False,
   (:func:`jaxpick.experiments.first_pick_analysis`): ``policies_report.json``,
   ``policies_table.md``, ``policies_forest.png``."""
   from jaxpick import experiments
-  lines = experiments.read_plan_lines(lines_path, plan_file, allow_gaps=allow_gaps)
-  rep = experiments.first_pick_analysis(lines)
-  rep["lines"] = str(lines_path)
-  rep["table"] = format_policies_table(rep)
-  out = pathlib.Path(out_dir)
-  out.mkdir(parents=True, exist_ok=True)
-  rep["plots"] = [plot_policies(rep, out / "policies_forest.png")] if plots else []
-  (out / "policies_table.md").write_text(rep["table"] + "\n")
-  (out / "policies_report.json").write_text(json.dumps(rep, indent=1))
-  return rep
+  return _write_report("policies", experiments.first_pick_analysis, format_policies_table,
+                       plot_policies, lines_path, plan_file, out_dir, allow_gaps=allow_gaps,
+                       plots=plots)
 
 
 __all__ = ["ladder_report", "format_ladder_table", "plot_forest", "policies_report",
