@@ -3,7 +3,7 @@
   python benchmarks/cluster_ladder.py register [--plan benchmarks/plans/cluster_ladder.json]
   python benchmarks/cluster_ladder.py check [--plan FILE]
   python benchmarks/cluster_ladder.py run --gat DIR --outcome DIR [--plan FILE]
-      [--out runs/cluster_ladder] [--workers N | --address HOST:PORT]
+      [--out runs/cluster_ladder] [--workers N | --address HOST:PORT] [--time-limit S]
   python benchmarks/cluster_ladder.py report [--out runs/cluster_ladder] [--lines FILE]
       [--plan FILE] [--allow-gaps]
 
@@ -137,6 +137,8 @@ def main(argv=None):
   r.add_argument("--out", default="runs/cluster_ladder")
   r.add_argument("--workers", type=int, default=None)
   r.add_argument("--address", default=None)
+  r.add_argument("--time-limit", type=float, default=None, metavar="S",
+                 help="submit no plant after S seconds (a pause: a rerun resumes)")
   rep = sub.choices["report"]
   rep.add_argument("--out", default="runs/cluster_ladder", help="where the report goes")
   rep.add_argument("--lines", default=None, help="the run's plant lines (<out>/plants.jsonl)")
@@ -159,7 +161,8 @@ def main(argv=None):
     print(doc["sha256"], doc["written"], a.plan)
     return
   s = experiments.run_plan(_job(a.gat, a.outcome), a.plan, pathlib.Path(a.out) / "plants.jsonl",
-                           workers=a.workers, address=a.address, desc="cluster ladder")
+                           workers=a.workers, address=a.address, desc="cluster ladder",
+                           time_limit=a.time_limit)
   print(f"{s.path}: {s.written} plants written ({s.done_before} there before, {s.skipped} not "
         f"started) on {s.workers} worker(s) in {s.seconds:.1f} s")
 

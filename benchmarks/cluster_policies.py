@@ -4,7 +4,7 @@ bullet): an addendum to the ladder, registered as a plan of its own.
   python benchmarks/cluster_policies.py register [--plan benchmarks/plans/cluster_policies.json]
   python benchmarks/cluster_policies.py check [--plan FILE]
   python benchmarks/cluster_policies.py run [--plan FILE] [--out runs/cluster_policies]
-      [--workers N | --address HOST:PORT]
+      [--workers N | --address HOST:PORT] [--time-limit S]
   python benchmarks/cluster_policies.py report [--out runs/cluster_policies] [--lines FILE]
       [--plan FILE] [--allow-gaps]
 
@@ -139,6 +139,8 @@ def main(argv=None):
   r = sub.choices["run"]
   r.add_argument("--workers", type=int, default=None)
   r.add_argument("--address", default=None)
+  r.add_argument("--time-limit", type=float, default=None, metavar="S",
+                 help="submit no plant after S seconds (a pause: a rerun resumes)")
   rep = sub.choices["report"]
   rep.add_argument("--lines", default=None, help="the run's plant lines (<out>/plants.jsonl)")
   rep.add_argument("--allow-gaps", action="store_true",
@@ -160,7 +162,8 @@ def main(argv=None):
     print(doc["sha256"], doc["written"], a.plan)
     return
   s = experiments.run_plan(_job(), a.plan, pathlib.Path(a.out) / "plants.jsonl",
-                           workers=a.workers, address=a.address, desc="cluster policies")
+                           workers=a.workers, address=a.address, desc="cluster policies",
+                           time_limit=a.time_limit)
   print(f"{s.path}: {s.written} plants written ({s.done_before} there before, {s.skipped} not "
         f"started) on {s.workers} worker(s) in {s.seconds:.1f} s")
 

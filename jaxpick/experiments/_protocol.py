@@ -16,6 +16,7 @@ import datetime
 import hashlib
 import json
 import pathlib
+import time
 from collections.abc import Sequence
 
 import numpy as np
@@ -85,12 +86,16 @@ def check_plan(path, outputs: Sequence = ()) -> dict:
   return doc
 
 
-def run_plan(job, plan_file, path, **runner):
+def run_plan(job, plan_file, path, time_limit: float | None = None, **runner):
   """Harvests a registered plan's plants (``plan["plants"]["first"]..["last"]``) with ``job``
   into ``path`` until the plan's deadline (``plan["stopping"]["deadline"]``), under the plan
   (:func:`jaxpick.experiments.run_plants` with ``plan=``: refused if it was edited or written
   after the output was started); ``runner``: the other arguments of ``run_plants``
   (``workers``, ``address``, ``desc``, ...). A rerun resumes.
+
+  ``time_limit`` (seconds) pauses this call earlier: no plant is submitted after it (those in
+  flight finish and are written), and a rerun goes on from there. It changes no result: the
+  plan's stopping rule is its deadline, and the plants are still submitted in seed order.
 
   Returns:
     The run's :class:`jaxpick.experiments.RunSummary`.
@@ -101,6 +106,10 @@ def run_plan(job, plan_file, path, **runner):
   from jaxpick.experiments._runner import run_plants
   plan = check_plan(plan_file)["plan"]
   deadline = datetime.datetime.fromisoformat(plan["stopping"]["deadline"]).timestamp()
+  if time_limit is not None:
+    if time_limit <= 0:
+      raise ValueError(f"run_plan: time_limit {time_limit} s is not positive")
+    deadline = min(deadline, time.time() + time_limit)
   plants = range(plan["plants"]["first"], plan["plants"]["last"] + 1)
   return run_plants(job, plants, path, deadline=deadline, plan=plan_file, **runner)
 

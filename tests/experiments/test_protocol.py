@@ -58,3 +58,16 @@ def test_run_plan_harvests_the_plans_plants_under_it(tmp_path):
   assert sorted(json.loads(x)["plant"] for x in out.read_text().splitlines()) == [5, 6, 7, 8]
   meta = json.loads(out.with_name(out.name + ".meta.json").read_text())
   assert meta["plans"][str(plan)] == experiments.check_plan(plan)["sha256"]
+
+
+def test_run_plan_time_limit_pauses_and_a_rerun_resumes(tmp_path):
+  plan = tmp_path / "plan.json"
+  experiments.write_plan(plan, {**PLAN, "plants": {"first": 5, "last": 8, "count": 4},
+                                "stopping": {"deadline": "2999-01-01T00:00:00+00:00"}})
+  out = tmp_path / "runs.jsonl"
+  s = experiments.run_plan(Toy(), plan, out, time_limit=1e-9, workers=0, progress=False)
+  assert (s.written, s.skipped) == (0, 4)
+  s = experiments.run_plan(Toy(), plan, out, workers=0, progress=False)
+  assert (s.written, s.done_before) == (4, 0)
+  with pytest.raises(ValueError, match="time_limit"):
+    experiments.run_plan(Toy(), plan, out, time_limit=0, workers=0, progress=False)
