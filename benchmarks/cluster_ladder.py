@@ -2,8 +2,9 @@
 
   python benchmarks/cluster_ladder.py register [--plan benchmarks/plans/cluster_ladder.json]
   python benchmarks/cluster_ladder.py check [--plan FILE]
-  python benchmarks/cluster_ladder.py run --gat DIR --outcome DIR [--plan FILE]
-      [--out runs/cluster_ladder] [--workers N | --address HOST:PORT] [--time-limit S]
+  python benchmarks/cluster_ladder.py freeze --gat DIR --outcome DIR --labels DIR
+  python benchmarks/cluster_ladder.py run [--plan FILE] [--out runs/cluster_ladder]
+      [--workers N | --address HOST:PORT] [--time-limit S]
   python benchmarks/cluster_ladder.py report [--out runs/cluster_ladder] [--lines FILE]
       [--plan FILE] [--allow-gaps]
 
@@ -11,12 +12,20 @@
   the time; a plan file is never rewritten). It was run once, before any test plant was
   harvested, and the file is committed (``benchmarks/plans/cluster_ladder.json``).
 - ``check`` verifies the committed file (hash) and prints its digest.
+- ``freeze`` copies the two trained rungs the plan names (``--gat``: the sequential GAT work
+  dir; ``--outcome``: the outcome scorer trained on the cluster labels) and the labels it was
+  trained on (``--labels``: the ``jaxpick-outcomes generate`` folder, kept gzipped) into
+  :data:`MODELS`, and writes :data:`FROZEN`, the SHA-256 of every file there
+  (:func:`jaxpick.experiments.freeze_files`; never rewritten). Run once, before the first test
+  plant; the folder and the manifest are committed.
 - ``run`` harvests the plan's test plants with the plan's runs (a
   :class:`jaxpick.experiments.HarvestJob`, one Dask task per plant,
   :func:`jaxpick.experiments.run_plants` with ``plan=``: refused if the plan was edited or
-  written after the output was started), stopping at the plan's deadline; a rerun resumes.
-  ``--gat`` and ``--outcome`` are the two trained rungs the plan names; the job's description
-  (kept in ``plants.jsonl.meta.json``) records their paths.
+  written after the output was started), stopping at the plan's deadline (``--time-limit``:
+  earlier, a pause); a rerun resumes. It uses the frozen rungs of :data:`MODELS` only, and
+  refuses to start unless every file there has the digest :data:`FROZEN` recorded
+  (:func:`jaxpick.experiments.check_frozen`) and the manifest is older than the output. The
+  job's description (kept in ``plants.jsonl.meta.json``) records their paths.
 - ``report`` reads the run's plant lines (``--lines``, default ``<out>/plants.jsonl``) and
   writes what the plan promises into ``--out``: ``ladder_report.json``, ``ladder_table.md``,
   ``ladder_forest.png`` (:func:`jaxpick.reports.ladder.ladder_report`). It refuses lines whose
@@ -34,6 +43,11 @@ import dataclasses
 import pathlib
 
 PLAN_FILE = pathlib.Path(__file__).parent / "plans" / "cluster_ladder.json"
+MODELS = pathlib.Path(__file__).parent / "ladder_models"
+"""The frozen trained rungs: ``gat/``, ``outcome/`` and the labels of ``outcome/`` in
+``labels/``."""
+FROZEN = MODELS / "frozen.json"
+"""The SHA-256 of every file under :data:`MODELS`, written once by ``freeze``."""
 FIRST, COUNT = 300_000, 1_200
 BOTH = ("random", "min_max", "easiness", "rightmost", "class_rightmost", "largest", "lowest",
         "centre", "nearest", "gat", "outcome")
@@ -125,15 +139,75 @@ def _job(gat: str, outcome: str):
   return job
 
 
+def _freeze(gat: str, outcome: str, labels: str) -> str:
+  import datetime
+  import gzip
+  import json
+  import shutil
+  import subprocess
+  from jaxpick import experiments
+  if FROZEN.exists():
+    raise SystemExit(f"{FROZEN} exists: the ladder's rungs are frozen once")
+  src = pathlib.Path(labels) / "outcomes.jsonl"
+  lines = [ln for ln in src.read_text().splitlines() if ln.strip()]
+  plants = sorted(json.loads(ln)["plant"] for ln in lines)
+  done = set(plants)
+  prefix = next(i for i in range(10_000, 10_000 + len(plants) + 1) if i not in done)
+  ignore = shutil.ignore_patterns("plots", "*.png", "__pycache__")
+  for name, folder in (("gat", gat), ("outcome", outcome)):
+    if not (pathlib.Path(folder) / "config.json").is_file():
+      raise SystemExit(f"--{name} {folder}: not a trained work dir (no config.json)")
+    shutil.copytree(folder, MODELS / name, ignore=ignore)
+  (MODELS / "labels").mkdir(parents=True)
+  with gzip.open(MODELS / "labels" / "outcomes.jsonl.gz", "wt") as f:
+    f.write("\n".join(lines) + "\n")
+  shutil.copy(src.with_name(src.name + ".meta.json"), MODELS / "labels")
+  head = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
+                        cwd=MODELS.parent).stdout.strip()
+  info = {"plan": str(PLAN_FILE.name), "plan_sha256": experiments.check_plan(PLAN_FILE)["sha256"],
+          "gat": {"from": str(gat), "command": "jaxpick-train --config configs/default.json "
+                  "(the sequential GAT, 5 members, on the bundled train + val scenes)"},
+          "outcome": {"from": str(outcome), "command": "jaxpick-outcomes train --config "
+                      "configs/outcome.json --data <labels> (once, no model selection)"},
+          "labels": {"from": str(labels), "plants": len(plants), "first": plants[0],
+                     "last": plants[-1], "prefix_end": prefix - 1,
+                     "command": "jaxpick-outcomes generate --physics cluster --start 10000 "
+                                "--plants 1000 --samples 4 --explore 0.3 --seed 0, stopped by "
+                                "time limits (the plan: the finished prefix if a time limit "
+                                "stops it)"},
+          "commit": head,
+          "frozen_at": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")}
+  return experiments.freeze_files(FROZEN, ["gat", "outcome", "labels"], info)
+
+
+def _frozen_job(out: pathlib.Path):
+  import datetime
+  from jaxpick import experiments
+  try:
+    doc = experiments.check_frozen(FROZEN)
+  except ValueError as e:
+    raise SystemExit(f"cluster ladder: {e}") from None
+  meta = out.with_name(out.name + ".meta.json")
+  if meta.exists():
+    started = datetime.datetime.fromtimestamp(meta.stat().st_mtime, datetime.timezone.utc)
+    if started < datetime.datetime.fromisoformat(doc["written"]):
+      raise SystemExit(f"cluster ladder: {out} was started before the rungs were frozen "
+                       f"({doc['written']})")
+  print(f"frozen rungs {FROZEN} ({doc['sha256'][:12]}..., {len(doc['frozen']['files'])} files)")
+  return _job(str(MODELS / "gat"), str(MODELS / "outcome"))
+
+
 def main(argv=None):
   ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
   sub = ap.add_subparsers(dest="cmd", required=True)
-  for name in ("register", "check", "run", "report"):
+  for name in ("register", "check", "freeze", "run", "report"):
     p = sub.add_parser(name)
     p.add_argument("--plan", default=str(PLAN_FILE))
+  f = sub.choices["freeze"]
+  f.add_argument("--gat", required=True, help="the sequential GAT work dir")
+  f.add_argument("--outcome", required=True, help="the outcome scorer trained on cluster labels")
+  f.add_argument("--labels", required=True, help="the label folder it was trained on")
   r = sub.choices["run"]
-  r.add_argument("--gat", required=True, help="the sequential GAT work dir")
-  r.add_argument("--outcome", required=True, help="the outcome scorer trained on cluster labels")
   r.add_argument("--out", default="runs/cluster_ladder")
   r.add_argument("--workers", type=int, default=None)
   r.add_argument("--address", default=None)
@@ -160,7 +234,11 @@ def main(argv=None):
     doc = experiments.check_plan(a.plan)
     print(doc["sha256"], doc["written"], a.plan)
     return
-  s = experiments.run_plan(_job(a.gat, a.outcome), a.plan, pathlib.Path(a.out) / "plants.jsonl",
+  if a.cmd == "freeze":
+    print(_freeze(a.gat, a.outcome, a.labels), FROZEN)
+    return
+  out = pathlib.Path(a.out) / "plants.jsonl"
+  s = experiments.run_plan(_frozen_job(out), a.plan, out,
                            workers=a.workers, address=a.address, desc="cluster ladder",
                            time_limit=a.time_limit)
   print(f"{s.path}: {s.written} plants written ({s.done_before} there before, {s.skipped} not "

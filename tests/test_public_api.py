@@ -69,7 +69,8 @@ def test_experiments_surface():
                "per_plant_runs", "mean_ci", "paired_difference", "paired_bootstrap",
                "corrected_level", "summarize", "write_plan", "check_plan", "gap_test",
                "select_candidate", "reproduced", "holm", "paired_t_test", "read_plan_lines",
-               "ladder_analysis", "first_pick_analysis", "REACH_HEADROOM"):
+               "ladder_analysis", "first_pick_analysis", "REACH_HEADROOM", "freeze_files",
+               "check_frozen", "run_plan"):
     assert hasattr(e, name) and name in e.__all__, name
   assert {"min_max", "easiness", "nearest", "random", "gat", "outcome", "expected_oracle",
           "oracle", "noisy_oracle", *jaxpick.schedule.RULES} <= set(e.scheduler_names())

@@ -27,6 +27,8 @@ commands (``docs/experiments.md``):
   :func:`comparison_family`, :func:`ladder_analysis`, :func:`first_pick`,
   :func:`first_pick_analysis`, :data:`REACH_HEADROOM`, :data:`FAMILY_ALPHA`.
 - **Protocols**: :func:`write_plan` / :func:`check_plan` (a plan hashed before its run),
+  :func:`freeze_files` / :func:`check_frozen` (the trained models a registered run uses,
+  hashed file by file before it starts), :func:`run_plan`,
   :func:`select_candidate` / :data:`SELECTION_RULE`, :func:`gap_test`, :func:`reproduced` /
   :data:`REPRODUCED`.
 """
@@ -46,7 +48,7 @@ _LAZY = {
     "benchmark_job": "_jobs", "BENCHMARK_SCHEDULERS": "_jobs", "BENCHMARK_MODES": "_jobs",
     "DEFAULT_PLANTS": "_jobs", "DENSE_PLANTS": "_jobs",
     "PLAN_KEYS": "_protocol", "REPRODUCED": "_protocol", "SELECTION_RULE": "_protocol",
-    "check_plan": "_protocol", "gap_test": "_protocol", "reproduced": "_protocol",
+    "check_frozen": "_protocol", "check_plan": "_protocol", "freeze_files": "_protocol", "gap_test": "_protocol", "reproduced": "_protocol",
     "run_plan": "_protocol", "select_candidate": "_protocol", "write_plan": "_protocol",
     "FAMILY_ALPHA": "_analysis", "PlanLines": "_analysis", "REACH_HEADROOM": "_analysis",
     "comparison_family": "_analysis", "first_pick": "_analysis",
@@ -74,7 +76,8 @@ def __dir__():
 __all__ = [
     "HarvestJob", "LabelJob", "resolve_demos", "benchmark_job", "BENCHMARK_SCHEDULERS",
     "BENCHMARK_MODES", "DEFAULT_PLANTS", "DENSE_PLANTS",
-    "PLAN_KEYS", "REPRODUCED", "SELECTION_RULE", "check_plan", "gap_test", "reproduced",
+    "PLAN_KEYS", "REPRODUCED", "SELECTION_RULE", "check_frozen", "check_plan", "freeze_files",
+    "gap_test", "reproduced",
     "run_plan", "select_candidate", "write_plan",
     "FAMILY_ALPHA", "PlanLines", "REACH_HEADROOM", "comparison_family", "first_pick",
     "first_pick_analysis", "ladder_analysis", "read_plan_lines",

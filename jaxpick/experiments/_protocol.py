@@ -86,6 +86,78 @@ def check_plan(path, outputs: Sequence = ()) -> dict:
   return doc
 
 
+def _file_digest(path: pathlib.Path) -> str:
+  h = hashlib.sha256()
+  with open(path, "rb") as f:
+    for block in iter(lambda: f.read(1 << 20), b""):
+      h.update(block)
+  return h.hexdigest()
+
+
+def _tree_digests(root: pathlib.Path, folders: Sequence[str]) -> dict:
+  out = {}
+  for folder in folders:
+    base = root / folder
+    if not base.is_dir():
+      raise ValueError(f"{base}: no such folder")
+    for f in sorted(base.rglob("*")):
+      if f.is_file():
+        out[f.relative_to(root).as_posix()] = _file_digest(f)
+  return out
+
+
+def freeze_files(manifest, folders: Sequence[str], info: dict) -> str:
+  """Freezes trained models (or any files) that a registered run will use: writes
+  ``manifest`` with the SHA-256 of every file under each of ``folders`` (paths relative to the
+  manifest's folder), ``info`` (how they were made) and the time, hashed like a plan, and
+  returns its digest. A manifest already at ``manifest`` is never rewritten.
+
+  Raises:
+    ValueError: the manifest exists, a folder is missing or holds no file.
+  """
+  manifest = pathlib.Path(manifest)
+  if manifest.exists():
+    raise ValueError(f"freeze_files: {manifest} exists; frozen files are never re-frozen")
+  files = _tree_digests(manifest.parent, folders)
+  empty = [f for f in folders if not any(k.startswith(f"{f}/") for k in files)]
+  if empty:
+    raise ValueError(f"freeze_files: {empty} hold no file")
+  body = {"info": info, "folders": list(folders), "files": files}
+  digest = _digest(body)
+  manifest.write_text(json.dumps({"frozen": body, "sha256": digest,
+                                  "written": datetime.datetime.now(datetime.timezone.utc)
+                                  .isoformat(timespec="seconds")}, indent=1) + "\n")
+  return digest
+
+
+def check_frozen(manifest) -> dict:
+  """The manifest written by :func:`freeze_files`, checked: its own hash, and every file
+  under its folders with the digest it recorded, none missing and none added.
+
+  Raises:
+    ValueError: no manifest, an edited manifest, or a file changed, missing or added (named).
+  """
+  manifest = pathlib.Path(manifest)
+  if not manifest.is_file():
+    raise ValueError(f"frozen files {manifest}: no such manifest (freeze them first)")
+  try:
+    doc = json.loads(manifest.read_text())
+    body, digest = doc["frozen"], doc["sha256"]
+    folders, files = body["folders"], body["files"]
+  except (json.JSONDecodeError, KeyError, TypeError) as e:
+    raise ValueError(f"frozen files {manifest}: not a manifest of freeze_files ({e})") from None
+  if _digest(body) != digest:
+    raise ValueError(f"frozen files {manifest}: its contents do not match its SHA-256")
+  now = _tree_digests(manifest.parent, folders)
+  changed = sorted(k for k in files if k in now and now[k] != files[k])
+  missing = sorted(set(files) - set(now))
+  added = sorted(set(now) - set(files))
+  if changed or missing or added:
+    raise ValueError(f"frozen files {manifest}: changed {changed[:5]}, missing {missing[:5]}, "
+                     f"added {added[:5]} since they were frozen at {doc['written']}")
+  return doc
+
+
 def run_plan(job, plan_file, path, time_limit: float | None = None, **runner):
   """Harvests a registered plan's plants (``plan["plants"]["first"]..["last"]``) with ``job``
   into ``path`` until the plan's deadline (``plan["stopping"]["deadline"]``), under the plan

@@ -48,3 +48,40 @@ def test_label_jobs_refuse_the_ladder_plants(tmp_path):
     experiments.run_plants(experiments.LabelJob(), [10_000, 300_123], tmp_path / "o.jsonl",
                            workers=0)
   assert not (tmp_path / "o.jsonl").exists()
+
+
+def test_the_run_uses_only_the_frozen_rungs(tmp_path, monkeypatch):
+  import json
+  mod = _script()
+  models = tmp_path / "ladder_models"
+  monkeypatch.setattr(mod, "MODELS", models)
+  monkeypatch.setattr(mod, "FROZEN", models / "frozen.json")
+  out = tmp_path / "out" / "plants.jsonl"
+  with pytest.raises(SystemExit, match="no such manifest"):
+    mod._frozen_job(out)
+  for name in ("gat", "outcome"):
+    (tmp_path / name / "checkpoints").mkdir(parents=True)
+    (tmp_path / name / "config.json").write_text("{}")
+    (tmp_path / name / "checkpoints" / "w").write_bytes(name.encode())
+    (tmp_path / name / "plots").mkdir()
+    (tmp_path / name / "plots" / "curve.png").write_bytes(b"png")
+  labels = tmp_path / "labels"
+  labels.mkdir()
+  (labels / "outcomes.jsonl").write_text(
+      "".join(json.dumps({"plant": p}) + "\n" for p in (10_000, 10_001, 10_003)))
+  (labels / "outcomes.jsonl.meta.json").write_text("{}")
+  mod._freeze(str(tmp_path / "gat"), str(tmp_path / "outcome"), str(labels))
+  doc = json.loads((models / "frozen.json").read_text())
+  assert doc["frozen"]["info"]["labels"]["plants"] == 3
+  assert doc["frozen"]["info"]["labels"]["prefix_end"] == 10_001
+  assert "gat/plots/curve.png" not in doc["frozen"]["files"]   # plots are not frozen
+  assert "labels/outcomes.jsonl.gz" in doc["frozen"]["files"]
+  with pytest.raises(SystemExit, match="frozen once"):
+    mod._freeze(str(tmp_path / "gat"), str(tmp_path / "outcome"), str(labels))
+  monkeypatch.chdir(tmp_path)   # no runs/demos/demos.npz here
+  job = mod._frozen_job(out)
+  assert f"gat:{models / 'gat'}" in job.schedulers and \
+      f"outcome:{models / 'outcome'}" in job.schedulers
+  (models / "outcome" / "checkpoints" / "w").write_bytes(b"retrained")
+  with pytest.raises(SystemExit, match="changed"):
+    mod._frozen_job(out)

@@ -71,3 +71,36 @@ def test_run_plan_time_limit_pauses_and_a_rerun_resumes(tmp_path):
   assert (s.written, s.done_before) == (4, 0)
   with pytest.raises(ValueError, match="time_limit"):
     experiments.run_plan(Toy(), plan, out, time_limit=0, workers=0, progress=False)
+
+
+def test_frozen_files_are_checked_file_by_file(tmp_path):
+  (tmp_path / "models" / "a" / "ckpt").mkdir(parents=True)
+  (tmp_path / "models" / "a" / "ckpt" / "w.bin").write_bytes(b"\x00\x01")
+  (tmp_path / "models" / "b").mkdir()
+  (tmp_path / "models" / "b" / "config.json").write_text("{}")
+  manifest = tmp_path / "models.json"
+  digest = experiments.freeze_files(manifest, ["models/a", "models/b"], {"how": "toy"})
+  doc = experiments.check_frozen(manifest)
+  assert doc["sha256"] == digest and set(doc["frozen"]["files"]) == \
+      {"models/a/ckpt/w.bin", "models/b/config.json"}
+  with pytest.raises(ValueError, match="never re-frozen"):
+    experiments.freeze_files(manifest, ["models/a"], {})
+  (tmp_path / "models" / "a" / "ckpt" / "w.bin").write_bytes(b"\x00\x02")
+  with pytest.raises(ValueError, match=r"changed \['models/a/ckpt/w.bin'\]"):
+    experiments.check_frozen(manifest)
+  (tmp_path / "models" / "a" / "ckpt" / "w.bin").write_bytes(b"\x00\x01")
+  (tmp_path / "models" / "b" / "extra.txt").write_text("x")
+  with pytest.raises(ValueError, match=r"added \['models/b/extra.txt'\]"):
+    experiments.check_frozen(manifest)
+  (tmp_path / "models" / "b" / "extra.txt").unlink()
+  (tmp_path / "models" / "b" / "config.json").unlink()
+  with pytest.raises(ValueError, match=r"missing \['models/b/config.json'\]"):
+    experiments.check_frozen(manifest)
+  with pytest.raises(ValueError, match="hold no file"):
+    (tmp_path / "m2").mkdir()
+    experiments.freeze_files(tmp_path / "m2.json", ["m2"], {})
+  doc = json.loads(manifest.read_text())
+  doc["frozen"]["info"]["how"] = "edited"
+  manifest.write_text(json.dumps(doc))
+  with pytest.raises(ValueError, match="SHA-256"):
+    experiments.check_frozen(manifest)
