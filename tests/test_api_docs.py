@@ -1,20 +1,13 @@
 """The API reference (``make docs``) builds: every module imports under pdoc, pdoc raises no
 warning, and every Sphinx-style cross reference in a docstring names something."""
 
-import importlib.util
-import pathlib
-
 import pytest
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
+from tests.helpers import load_script
 
 
 def _builder():
-  spec = importlib.util.spec_from_file_location("build_api_docs",
-                                                ROOT / "scripts" / "build_api_docs.py")
-  mod = importlib.util.module_from_spec(spec)
-  spec.loader.exec_module(mod)
-  return mod
+  return load_script("scripts/build_api_docs.py")
 
 
 def test_references_resolve_relative_to_their_module():

@@ -1,21 +1,15 @@
 """benchmarks/outcome_ceiling.py report: the runs are compared on the plants they share, each
 paired per plant against min-max and the oracle, and min-max is checked against earlier runs."""
 
-import importlib.util
 import json
-import pathlib
 
 import pytest
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
+from tests.helpers import load_script
 
 
 def _script():
-  spec = importlib.util.spec_from_file_location("outcome_ceiling",
-                                                ROOT / "benchmarks" / "outcome_ceiling.py")
-  mod = importlib.util.module_from_spec(spec)
-  spec.loader.exec_module(mod)
-  return mod
+  return load_script("benchmarks/outcome_ceiling.py")
 
 
 def _m(y, d=0):

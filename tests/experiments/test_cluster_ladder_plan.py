@@ -2,23 +2,20 @@
 its hash holds, it states what docs/pipeline.md says, its runs are the job's, and no label job
 may use its test plants."""
 
-import importlib.util
 import pathlib
 
 import pytest
 
 from jaxpick import experiments, pipeline
 
+from tests.helpers import load_script
+
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 PLAN = ROOT / "benchmarks" / "plans" / "cluster_ladder.json"
 
 
 def _script():
-  spec = importlib.util.spec_from_file_location("cluster_ladder",
-                                                ROOT / "benchmarks" / "cluster_ladder.py")
-  mod = importlib.util.module_from_spec(spec)
-  spec.loader.exec_module(mod)
-  return mod
+  return load_script("benchmarks/cluster_ladder.py")
 
 
 def test_the_registered_plan_holds_and_names_the_runs(tmp_path, monkeypatch):

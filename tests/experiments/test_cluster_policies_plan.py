@@ -2,7 +2,6 @@
 hash, plants and runs (the job's), label jobs refusing its plants, and its report on
 SYNTHETIC plant lines (no scheduler runs here) against NumPy / SciPy and a literal Holm."""
 
-import importlib.util
 import json
 import pathlib
 
@@ -13,17 +12,15 @@ from scipy import stats
 from jaxpick import experiments, pipeline
 from jaxpick.reports import ladder
 
+from tests.helpers import load_script
+
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 PLAN = ROOT / "benchmarks" / "plans" / "cluster_policies.json"
 LADDER = ROOT / "benchmarks" / "plans" / "cluster_ladder.json"
 
 
 def _script():
-  spec = importlib.util.spec_from_file_location("cluster_policies",
-                                                ROOT / "benchmarks" / "cluster_policies.py")
-  mod = importlib.util.module_from_spec(spec)
-  spec.loader.exec_module(mod)
-  return mod
+  return load_script("benchmarks/cluster_policies.py")
 
 
 def test_the_registered_plan_holds_and_names_the_runs(tmp_path, monkeypatch):

@@ -4,8 +4,6 @@ registered plans' plants, and its analysis on SYNTHETIC plant lines matches NumP
 (nothing is harvested here)."""
 
 import dataclasses
-import importlib.util
-import pathlib
 
 import numpy as np
 import pytest
@@ -14,15 +12,11 @@ from scipy import stats
 from jaxpick import sim
 from jaxpick.reports import sensitivity
 
-ROOT = pathlib.Path(__file__).resolve().parents[2]
+from tests.helpers import load_script
 
 
 def _script():
-  spec = importlib.util.spec_from_file_location("cluster_sensitivity",
-                                                ROOT / "benchmarks" / "cluster_sensitivity.py")
-  mod = importlib.util.module_from_spec(spec)
-  spec.loader.exec_module(mod)
-  return mod
+  return load_script("benchmarks/cluster_sensitivity.py")
 
 
 def test_variants_change_one_constant_each_and_keep_the_defaults():

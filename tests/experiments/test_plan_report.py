@@ -3,7 +3,6 @@ plant lines written by hand: no scheduler runs here, and the ladder's test plant
 names of fake lines. Numbers against NumPy / SciPy, Holm's decisions against a literal
 step-down, the prefix rule and the refusal of lines run under another plan."""
 
-import importlib.util
 import json
 import pathlib
 
@@ -14,16 +13,11 @@ from scipy import stats
 from jaxpick import experiments
 from jaxpick.reports import ladder
 
+from tests.helpers import load_script
+
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 PLAN = ROOT / "benchmarks" / "plans" / "cluster_ladder.json"
 METRICS = ("yield", "ripe_damaged", "lost")
-
-
-def _script(name="cluster_ladder"):
-  spec = importlib.util.spec_from_file_location(name, ROOT / "benchmarks" / f"{name}.py")
-  mod = importlib.util.module_from_spec(spec)
-  spec.loader.exec_module(mod)
-  return mod
 
 
 def _fake_lines(runs, plants, *, seed=0, shift=None):
@@ -183,7 +177,7 @@ def test_the_prefix_rule_and_plants_outside_the_plan(ladder_run, tmp_path):
 
 def test_the_script_reports_and_harvests_nothing(ladder_run, tmp_path, capsys):
   path, _, _ = ladder_run
-  mod = _script()
+  mod = load_script("benchmarks/cluster_ladder.py")
   mod.main(["report", "--lines", str(path), "--out", str(tmp_path)])
   assert "Holm" in capsys.readouterr().out
   assert {p.name for p in tmp_path.iterdir()} == {"ladder_report.json", "ladder_table.md",

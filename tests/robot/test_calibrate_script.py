@@ -1,8 +1,6 @@
 """jaxpick-calibrate (scripts/calibrate_hand_eye.py) on a recorded-style pose file (joint angles, O_T_EE, rvec)."""
 
-import importlib.util
 import json
-import pathlib
 
 import jax.numpy as jnp
 import numpy as np
@@ -11,14 +9,11 @@ import pytest
 from jaxpick import calib, robot, sim
 from jaxpick.data import DatasetError
 
-SCRIPT = pathlib.Path(__file__).resolve().parents[2] / "scripts" / "calibrate_hand_eye.py"
+from tests.helpers import load_script
 
 
 def _script():
-  spec = importlib.util.spec_from_file_location("calibrate_hand_eye", SCRIPT)
-  mod = importlib.util.module_from_spec(spec)
-  spec.loader.exec_module(mod)
-  return mod
+  return load_script("scripts/calibrate_hand_eye.py")
 
 
 def test_calibration_script_recovers_the_camera_mount(tmp_path, capsys):
