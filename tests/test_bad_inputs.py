@@ -538,17 +538,24 @@ def test_holdout_that_leaves_no_scene(tmp_path):
 
 # ----------------------------------------------------------------------------- checkpoints
 
-@pytest.fixture(scope="module")
-def trained(tmp_path_factory):
-  from jaxpick.train import load_config, train_and_evaluate
+def _train_scenes(n):
+  """``n`` scenes (seed 0) of three ripe 40 px boxes each, picked left to right: the training
+  set of the checkpoint fixtures here and in tests/test_bad_inputs_entry_points.py."""
   rng = np.random.default_rng(0)
   scenes = []
-  for i in range(16):
+  for i in range(n):
     k = 3
     xy = rng.uniform(0, 1000, (k, 2))
     scenes.append(Scene(file_name=f"s{i}", width=1280, height=720,
                         boxes=np.c_[xy, np.full((k, 2), 40.0)], ripe=np.ones(k, bool),
                         occlusion=np.full(k, 3), order=np.argsort(np.argsort(xy[:, 0])) + 1))
+  return scenes
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+  from jaxpick.train import load_config, train_and_evaluate
+  scenes = _train_scenes(16)
   wd = tmp_path_factory.mktemp("ckpt") / "run"
   cfg = load_config("tiny.json", ["epochs=1", "plots=false", "baselines=false"])
   train_and_evaluate(cfg, wd, train_scenes=scenes, val_scenes=scenes[:4])

@@ -22,7 +22,7 @@ import pytest
 
 from jaxpick import calib, robot
 from jaxpick.data import DatasetError
-from test_bad_inputs import _cli, _one_line
+from test_bad_inputs import _cli, _copy, _one_line, _train_scenes
 
 
 def _write(tmp_path, obj, name="f.json"):
@@ -680,26 +680,12 @@ def test_dpmp_dataset_unreadable(tmp_path, how, needle):
 
 @pytest.fixture(scope="module")
 def seq_run(tmp_path_factory):
-  from jaxpick.data import Scene
   from jaxpick.train import load_config, train_sequential_run
-  rng = np.random.default_rng(0)
-  scenes = []
-  for i in range(12):
-    k = 3
-    xy = rng.uniform(0, 1000, (k, 2))
-    scenes.append(Scene(file_name=f"s{i}", width=1280, height=720,
-                        boxes=np.c_[xy, np.full((k, 2), 40.0)], ripe=np.ones(k, bool),
-                        occlusion=np.full(k, 3), order=np.argsort(np.argsort(xy[:, 0])) + 1))
+  scenes = _train_scenes(12)
   wd = tmp_path_factory.mktemp("seq") / "run"
   train_sequential_run(load_config("tiny_sequential.json", ["epochs=1"]), wd,
                        train_scenes=scenes, val_scenes=[])
   return wd
-
-
-def _copy_run(wd, tmp_path):
-  out = tmp_path / "copy"
-  shutil.copytree(wd, out)
-  return out
 
 
 def _config_edit(key, value):
@@ -754,7 +740,7 @@ SEQ_CASES = {
 def test_sequential_checkpoint(seq_run, tmp_path, case):
   from jaxpick.train import CheckpointError, ConfigError, restore_sequential
   edit, needle = SEQ_CASES[case]
-  wd = _copy_run(seq_run, tmp_path)
+  wd = _copy(seq_run, tmp_path)
   edit(wd)
   with pytest.raises((CheckpointError, ConfigError)) as e:
     restore_sequential(wd)
@@ -765,7 +751,7 @@ def test_sequential_checkpoint(seq_run, tmp_path, case):
 def test_sequential_checkpoint_through_evaluate(seq_run, tmp_path, monkeypatch, capsys):
   """A command that reads a run (``jaxpick-eval --checkpoint``) says it in one line."""
   from jaxpick.data import Scene, save_coco
-  wd = _copy_run(seq_run, tmp_path)
+  wd = _copy(seq_run, tmp_path)
   _config_edit("hidden", 8)(wd)
   data = tmp_path / "val.json"
   save_coco([Scene(file_name="a.png", width=1280, height=720,
