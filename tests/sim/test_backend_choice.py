@@ -64,25 +64,22 @@ def test_explain_backend_picks_the_fastest_measured_and_says_so():
     assert sim.explain_backend(10 ** 6, "gpu").backend in ("mujoco", "mjx")
 
 
+def _refuses(options, cases):
+  """Each ``(field, value)`` in ``cases`` makes ``options(field=value)`` raise a ValueError
+  that names the field."""
+  for field, value in cases:
+    with pytest.raises(ValueError, match=field):
+      options(**{field: value})
+
+
 def test_warp_options_are_checked():
-  with pytest.raises(ValueError, match="solver"):
-    sim.WarpOptions(solver="pgs")
-  with pytest.raises(ValueError, match="nconmax"):
-    sim.WarpOptions(nconmax=0)
-  with pytest.raises(ValueError, match="iterations"):
-    sim.WarpOptions(iterations=0)
+  _refuses(sim.WarpOptions, [("solver", "pgs"), ("nconmax", 0), ("iterations", 0)])
   hash(sim.REFERENCE_WARP)
 
 
 def test_mjx_options_are_checked():
-  with pytest.raises(ValueError, match="solver"):
-    sim.MjxOptions(solver="pgs")
-  with pytest.raises(ValueError, match="iterations"):
-    sim.MjxOptions(iterations=0)
-  with pytest.raises(ValueError, match="max_contact_points"):
-    sim.MjxOptions(max_contact_points=0)
-  with pytest.raises(ValueError, match="max_geom_pairs"):
-    sim.MjxOptions(max_geom_pairs=-2)
+  _refuses(sim.MjxOptions, [("solver", "pgs"), ("iterations", 0), ("max_contact_points", 0),
+                            ("max_geom_pairs", -2)])
   hash(sim.TUNED_MJX)  # frozen: usable as a static argument / cache key
 
 
