@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 TORCH_STAMP := $(VENV)/.torch
 
-.PHONY: demo test test-all install docs clean
+.PHONY: demo test test-slow test-all install docs clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -27,6 +27,11 @@ demo: $(STAMP)
 
 test: $(STAMP) $(TORCH_STAMP)
 	$(BIN)/python -m pytest -q -n 2 --dist loadgroup
+
+# The slow tests alone (-m slow: end-to-end training, interruption, packaging, the sharded MJX
+# check; about 25 min on one loaded core of the 2-core machine). CI runs them after `make test`.
+test-slow: $(STAMP) $(TORCH_STAMP)
+	$(BIN)/python -m pytest -q -n 2 --dist loadgroup -m "slow and not gpu"
 
 test-all: $(STAMP) $(TORCH_STAMP)
 	$(BIN)/python -m pytest -q -n 2 --dist loadgroup -m "not gpu"

@@ -63,7 +63,9 @@ def test_wheel_ships_configs_and_console_commands(venv):
   import json
   file, cdir, hidden, tiny_hidden, same = json.loads(r.stdout)
   assert file.startswith(str(env_dir)) and cdir.startswith(str(env_dir))
-  assert (hidden, tiny_hidden, same) == (32, 4, True)
+  want = [json.loads((ROOT / "configs" / f).read_text())["hidden"]
+          for f in ("default.json", "tiny.json")]
+  assert (hidden, tiny_hidden, same) == (*want, True)   # the shipped files, not copies
   for cmd in ("jaxpick-train", "jaxpick-eval", "jaxpick-harvest", "jaxpick-promp",
               "jaxpick-heuristics", "jaxpick-demo"):
     r = _run([str(env_dir / "bin" / cmd), "--help"], cwd=tmp, env=_env())
