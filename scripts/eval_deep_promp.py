@@ -1,5 +1,6 @@
 #!/usr/bin/env python
-"""``jaxpick-deep-promp``: see ``jaxpick/cli/deep_promp.py`` (or ``python scripts/eval_deep_promp.py --help``)."""
+"""``jaxpick-deep-promp``: see ``jaxpick/cli/deep_promp.py`` (or
+``python scripts/eval_deep_promp.py --help``)."""
 
 import sys
 

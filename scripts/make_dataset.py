@@ -1,5 +1,6 @@
 #!/usr/bin/env python
-"""``jaxpick-dataset``: see ``jaxpick/cli/dataset.py`` (or ``python scripts/make_dataset.py --help``)."""
+"""``jaxpick-dataset``: see ``jaxpick/cli/dataset.py`` (or
+``python scripts/make_dataset.py --help``)."""
 
 import sys
 

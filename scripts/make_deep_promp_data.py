@@ -1,5 +1,6 @@
 #!/usr/bin/env python
-"""``jaxpick-deep-promp-data``: see ``jaxpick/cli/deep_promp_data.py`` (or ``python scripts/make_deep_promp_data.py --help``)."""
+"""``jaxpick-deep-promp-data``: see ``jaxpick/cli/deep_promp_data.py`` (or
+``python scripts/make_deep_promp_data.py --help``)."""
 
 import sys
 

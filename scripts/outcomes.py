@@ -1,5 +1,6 @@
 #!/usr/bin/env python
-"""``jaxpick-outcomes``: see ``jaxpick/cli/outcomes.py`` (or ``python scripts/outcomes.py --help``)."""
+"""``jaxpick-outcomes``: see ``jaxpick/cli/outcomes.py`` (or
+``python scripts/outcomes.py --help``)."""
 
 import sys
 

@@ -1,5 +1,6 @@
 #!/usr/bin/env python
-"""``jaxpick-heuristics``: see ``jaxpick/cli/heuristics.py`` (or ``python scripts/report_heuristics.py --help``)."""
+"""``jaxpick-heuristics``: see ``jaxpick/cli/heuristics.py`` (or
+``python scripts/report_heuristics.py --help``)."""
 
 import sys
 

@@ -1,5 +1,6 @@
 #!/usr/bin/env python
-"""``jaxpick-train-deep-promp``: see ``jaxpick/cli/train_deep_promp.py`` (or ``python scripts/train_deep_promp.py --help``)."""
+"""``jaxpick-train-deep-promp``: see ``jaxpick/cli/train_deep_promp.py`` (or
+``python scripts/train_deep_promp.py --help``)."""
 
 import sys
 

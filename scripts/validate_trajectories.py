@@ -1,5 +1,6 @@
 #!/usr/bin/env python
-"""``jaxpick-validate``: see ``jaxpick/cli/validate.py`` (or ``python scripts/validate_trajectories.py --help``)."""
+"""``jaxpick-validate``: see ``jaxpick/cli/validate.py`` (or
+``python scripts/validate_trajectories.py --help``)."""
 
 import sys
 

@@ -1,7 +1,7 @@
 """Writes a synthetic strawberry-cluster data set in the real data's format.
 
-  jaxpick-dataset (or python scripts/make_dataset.py) --out DIR --scenes 2000 [--seed 0] [--val-fraction 0.15]
-                                 [--no-images]
+  jaxpick-dataset (or python scripts/make_dataset.py) --out DIR --scenes 2000 [--seed 0]
+                                 [--val-fraction 0.15] [--no-images]
 
 DIR/images/synth_<seed>_<i>.png (1280 x 720 RGB), DIR/instances_train.json (and
 instances_val.json), DIR/unripe.json (fake detector output, ripe duplicates included like the

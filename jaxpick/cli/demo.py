@@ -18,10 +18,11 @@ Runs, on the bundled real data in ``../shared/data`` (or ``$JAXPICK_DATA``):
    on 2 generated plants that move, bruise and lose berries (``runs/harvest_benchmark``:
    random, min-max and the GAT, Pick-One).
 
-``--full`` is the longer main job of earlier versions (100 shufflings, 5 GAT members, 64
-ProMP samples per target and the lab pseudo-demonstrations, all five simulated plants, a 6-plant benchmark with both modes and
-the oracle: 644 s on 2 shared cores, 2026-12-16). The full studies have their own commands: ``jaxpick-train --cv 10``,
-``jaxpick-harvest --benchmark`` (100 plants), ``jaxpick-promp``, ``jaxpick-outcomes``.
+``--full`` is the longer main job of earlier versions (100 shufflings, 5 GAT members, 64 ProMP
+samples per target and the lab pseudo-demonstrations, all five simulated plants, a 6-plant benchmark
+with both modes and the oracle: 644 s on 2 shared cores, 2026-12-16). The full studies have their
+own commands: ``jaxpick-train --cv 10``, ``jaxpick-harvest --benchmark`` (100 plants),
+``jaxpick-promp``, ``jaxpick-outcomes``.
 
 Where the real data is absent it says so and uses synthetic scenes for steps 1-2 (and skips
 the real ProMP files). Every step writes JSON and PNG files and prints its time; a summary is
@@ -199,7 +200,8 @@ def run(argv=None) -> dict:
   from jaxpick._paths import data_root
   root = data_root(required=False)
   real = root is not None and (root / "strawberry_scheduling" / "instances_val.json").exists()
-  print(f"jaxpick main job; data: {root if real else 'NOT FOUND: falling back to synthetic scenes'}")
+  print("jaxpick main job; data: "
+        f"{root if real else 'NOT FOUND: falling back to synthetic scenes'}")
   summary, t_start = {"mode": "full" if args.full else "quick"}, time.perf_counter()
   gat_dir = None
 

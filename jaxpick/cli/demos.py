@@ -2,9 +2,9 @@
 
   jaxpick-demos (or python scripts/make_demos.py) --out runs/demos
 
-writes ``runs/demos/demos.npz`` and the resolved run config ``runs/demos/config.json``
-(defaults: ``configs/demos.json``; ``--config FILE``, ``--set KEY=VALUE``) (format: ``jaxpick.sim.make_demos``; load with
-``jaxpick.sim.load_demos``).
+writes ``runs/demos/demos.npz`` and the resolved run config ``runs/demos/config.json`` (defaults:
+``configs/demos.json``; ``--config FILE``, ``--set KEY=VALUE``) (format: ``jaxpick.sim.make_demos``;
+load with ``jaxpick.sim.load_demos``).
 """
 
 import pathlib

@@ -1,7 +1,8 @@
 """Evaluates a trained GAT checkpoint on a COCO (or VIA) data set; writes metrics.json + plots.
 
 Example (``jaxpick-eval`` or ``python scripts/eval_gat.py``):
-  jaxpick-eval --checkpoint runs/gat --data ../shared/data/strawberry_scheduling/instances_val.json \\
+  jaxpick-eval --checkpoint runs/gat \\
+      --data ../shared/data/strawberry_scheduling/instances_val.json \\
       --unripe ../shared/data/strawberry_scheduling/unripe.json --out runs/gat_eval
 """
 

@@ -30,9 +30,10 @@ on the same plants and keys, Pick-One, beside the schedulers named by ``--schedu
 default) and the oracle; writes ``<out>/runs.jsonl`` and ``outcome_report.json`` /
 ``outcome_table.md`` (``jaxpick.reports.outcomes``), pairing with the runs in ``--pair`` folders.
 
-Otherwise writes ``<out>/report.json`` and one picture per scheduler and mode (the first
-cluster); prints a table. Both write the resolved run config ``<out>/config.json`` (defaults:
-``configs/harvest.json``; ``--config FILE``, ``--set KEY=VALUE``). The work is done by :func:`jaxpick.reports.harvest.harvest_report`.
+Otherwise writes ``<out>/report.json`` and one picture per scheduler and mode (the first cluster);
+prints a table. Both write the resolved run config ``<out>/config.json`` (defaults:
+``configs/harvest.json``; ``--config FILE``, ``--set KEY=VALUE``). The work is done by
+:func:`jaxpick.reports.harvest.harvest_report`.
 """
 
 import pathlib

@@ -1,6 +1,7 @@
 """Heuristic report: min-max, easiness and random orders against the human picking order.
 
-  jaxpick-heuristics (or python scripts/report_heuristics.py) [--data INSTANCES] [--unripe UNRIPE] [--out runs/heuristics]
+  jaxpick-heuristics (or python scripts/report_heuristics.py) [--data INSTANCES]
+      [--unripe UNRIPE] [--out runs/heuristics]
 
 Defaults to the bundled real validation split; when the real data is absent, falls back to
 synthetic scenes (and says so).
@@ -20,7 +21,8 @@ def parser():
   p.add_argument("--data", help="COCO instances file (default: bundled instances_val.json)")
   p.add_argument("--unripe", help="unripe.json (default: the bundled one with --data unset)")
   p.add_argument("--out", default="runs/heuristics", help="output folder")
-  p.add_argument("--shuffles", type=positive_int, default=100, help="random tie-breaks to average over")
+  p.add_argument("--shuffles", type=positive_int, default=100,
+                 help="random tie-breaks to average over")
   p.add_argument("--seed", type=nonnegative_int, default=0, help="seed of the random orders")
   p.add_argument("--synthetic-scenes", type=positive_int, default=120,
                  help="scenes to generate when the real data is absent")

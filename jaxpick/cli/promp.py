@@ -4,9 +4,9 @@ Usage (``jaxpick-promp`` or ``python scripts/eval_promp.py``):
   jaxpick-promp [--data ../shared/data/franka_rtp_promp]
       [--demos runs/demos/demos.npz] [--out runs/promp] [--no-validate]
 
-Writes ``<out>/report.json``, PNG plots and the resolved run config ``<out>/config.json``
-(defaults: ``configs/promp.json``; ``--config FILE``, ``--set KEY=VALUE``); prints a summary. The work is done by
-:func:`jaxpick.reports.promp.promp_report`.
+Writes ``<out>/report.json``, PNG plots and the resolved run config ``<out>/config.json`` (defaults:
+``configs/promp.json``; ``--config FILE``, ``--set KEY=VALUE``); prints a summary. The work is done
+by :func:`jaxpick.reports.promp.promp_report`.
 """
 
 import pathlib
