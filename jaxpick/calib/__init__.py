@@ -14,7 +14,8 @@ Public API (see ``docs/robot.md``):
 
 from jaxpick.calib._handeye import (DEFAULT_SIGMA_ROT, DEFAULT_SIGMA_TRANS, HandEyeResult,
                                     calibrate_hand_eye, check_pose_set, check_transforms,
-                                    invert_transform, make_transform, marker_in_base, pair_residuals, park_martin,
+                                    invert_transform, make_transform, marker_in_base,
+                                    pair_residuals, park_martin,
                                     pose_residuals, so3_exp, so3_log, transform_error)
 
 __all__ = [

@@ -1,10 +1,10 @@
 """The outcome-label records (``docs/outcomes.md``): reading them, and what they mean.
 
-:class:`jaxpick.experiments.LabelJob` (run by :func:`jaxpick.experiments.run_plants`) writes one JSON line per finished plant; this
-module is the format's lower half, which the outcome scorer's training (:mod:`jaxpick.train`)
-reads without depending on the simulation: the record version, the observed scene of a step
-(:func:`scene_from_dict` / :func:`scene_to_dict`), a candidate's value under the generator's
-weights (:func:`candidate_value`) and :func:`load_outcomes`.
+:class:`jaxpick.experiments.LabelJob` (run by :func:`jaxpick.experiments.run_plants`) writes one
+JSON line per finished plant; this module is the format's lower half, which the outcome scorer's
+training (:mod:`jaxpick.train`) reads without depending on the simulation: the record version, the
+observed scene of a step (:func:`scene_from_dict` / :func:`scene_to_dict`), a candidate's value
+under the generator's weights (:func:`candidate_value`) and :func:`load_outcomes`.
 """
 
 from __future__ import annotations

@@ -11,7 +11,8 @@ from jaxpick.data.scene import Scene
 SPLITS = ("train", "val")
 
 
-def real_data_paths(split: str, *, required: bool = True) -> tuple[pathlib.Path, pathlib.Path] | None:
+def real_data_paths(split: str, *,
+                    required: bool = True) -> tuple[pathlib.Path, pathlib.Path] | None:
   """``(instances_<split>.json, unripe.json)`` of the bundled data set.
 
   Args:

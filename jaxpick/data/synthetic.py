@@ -343,7 +343,8 @@ def _ellipse_polygon(cx, cy, a, b, ang, k=18):
   r = b * np.abs(np.sin(t)) ** 0.8
   x = a * np.cos(t)
   c, s = math.cos(ang), math.sin(ang)
-  return [(float(cx + xi * c - yi * s), float(cy + xi * s + yi * c)) for xi, yi in zip(x, r * np.sign(np.sin(t)))]
+  return [(float(cx + xi * c - yi * s), float(cy + xi * s + yi * c))
+          for xi, yi in zip(x, r * np.sign(np.sin(t)))]
 
 
 def render_layout(lay: Layout, config: SyntheticConfig = DEFAULT_CONFIG) -> np.ndarray:
@@ -392,7 +393,8 @@ def render_scene(scene: Scene, config: SyntheticConfig = DEFAULT_CONFIG) -> np.n
   """
   m = _NAME.match(pathlib.Path(scene.file_name).name)
   if m is None:
-    raise ValueError(f"{scene.file_name!r} is not a synthetic scene name (synth_<seed>_<index>.png)")
+    raise ValueError(f"{scene.file_name!r} is not a synthetic scene name "
+                     "(synth_<seed>_<index>.png)")
   _, lay = generate_layout(int(m.group(1)), int(m.group(2)), config)
   return render_layout(lay, config)
 
@@ -500,7 +502,9 @@ def label_statistics(scenes) -> dict:
       "first_pick": {
           "unoccluded": float(np.mean([o == NEITHER for _, _, o in firsts])),
           "rightmost": float(np.mean([b[0] == a[:, 0].max() for b, a, _ in firsts])),
-          "largest": float(np.mean([b[2] * b[3] == (a[:, 2] * a[:, 3]).max() for b, a, _ in firsts])),
-          "lowest": float(np.mean([b[1] + b[3] == (a[:, 1] + a[:, 3]).max() for b, a, _ in firsts])),
+          "largest": float(np.mean([b[2] * b[3] == (a[:, 2] * a[:, 3]).max()
+                                    for b, a, _ in firsts])),
+          "lowest": float(np.mean([b[1] + b[3] == (a[:, 1] + a[:, 3]).max()
+                                   for b, a, _ in firsts])),
       },
   }

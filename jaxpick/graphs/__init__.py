@@ -5,7 +5,8 @@ from jaxpick.graphs._batch import (Budget, batches, budget_for, edge_mask, graph
 from jaxpick.graphs._patches import (DESCRIPTOR_DIM, box_crops, colour_descriptor,
                                      scene_patches)
 from jaxpick.graphs._sequential import (DEFAULT_STEP_FEATURES, EDGE_FEATURES, STEP_FEATURES,
-                                        StepConfig, batched_step_features, StepScenes, dense_edges, dense_step_graph,
+                                        StepConfig, batched_step_features, StepScenes, dense_edges,
+                                        dense_step_graph,
                                         edge_features, max_slots, rank01, step_features,
                                         step_scenes,
                                         step_state, teacher_forcing_graphs, teacher_states)

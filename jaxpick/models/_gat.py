@@ -162,7 +162,8 @@ class GATConv(nn.Module):
       xd = xs
       att_src = self.param("att_src", _glorot, (H, C))
       att_dst = self.param("att_dst", _glorot, (H, C))
-      logits = (jnp.sum(xs * att_src[None], -1)[senders] + jnp.sum(xd * att_dst[None], -1)[receivers])
+      logits = (jnp.sum(xs * att_src[None], -1)[senders]
+                + jnp.sum(xd * att_dst[None], -1)[receivers])
       if edges is not None:
         w_e = _Kernel((edges.shape[-1], H * C), name="lin_edge")()
         att_edge = self.param("att_edge", _glorot, (H, C))

@@ -161,10 +161,10 @@ def decode_orders(scores: np.ndarray, graph: jraph.GraphsTuple, *,
                   padded: bool = True) -> list[np.ndarray]:
   """Per real graph, indices (into that graph's nodes) of its ripe nodes, first pick first.
 
-  Host-side NumPy. ``graph`` is a padded batch (``padded=True``: the trailing padding graphs
-  are dropped) or a plain ``jraph.batch`` of real graphs (``padded=False``). Sorting is by decreasing score; exact ties (rare with float scores) are
-  broken by node position, which carries no information when graphs come from shuffled
-  scenes.
+  Host-side NumPy. ``graph`` is a padded batch (``padded=True``: the trailing padding graphs are
+  dropped) or a plain ``jraph.batch`` of real graphs (``padded=False``). Sorting is by decreasing
+  score; exact ties (rare with float scores) are broken by node position, which carries no
+  information when graphs come from shuffled scenes.
   """
   scores = np.asarray(scores, np.float64)
   n_node = np.asarray(graph.n_node)

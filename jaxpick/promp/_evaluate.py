@@ -87,8 +87,9 @@ GROUP_CHUNK = 1
 
 
 def demo_group_statistics(w, mask, q_end, q_grid, *, num_dofs, obs_noise, chunk=GROUP_CHUNK):
-  """:func:`_group_stats` (per target: full and per-DoF fits, leave-one-out KL,
-  held-out log-likelihood, conditioning error) over chunks of ``chunk`` targets (the last one padded), concatenated.
+  """:func:`_group_stats` (per target: full and per-DoF fits, leave-one-out KL, held-out
+  log-likelihood, conditioning error) over chunks of ``chunk`` targets (the last one padded),
+  concatenated.
 
   One compilation for all chunks. Chunking works around an XLA:CPU hang (jaxlib 0.10.2) seen
   with this computation on 95 targets at once (30 at once ran fine); see docs/promp.md.

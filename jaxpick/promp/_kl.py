@@ -126,7 +126,8 @@ def gaussian_kl(mean_p: jax.Array, cov_p: jax.Array, mean_q: jax.Array, cov_q: j
     ValueError: at trace time on a dimension mismatch.
 
   Example:
-    >>> gaussian_kl(jnp.zeros(2), jnp.eye(2), jnp.ones(2), 2 * jnp.eye(2))  # 0.5 (1 + 1 - 2 + 2 ln 2)
+    >>> gaussian_kl(jnp.zeros(2), jnp.eye(2), jnp.ones(2),
+    ...             2 * jnp.eye(2))  # 0.5 (1 + 1 - 2 + 2 ln 2)
 
   References:
     The source's equation 3.6, corrected (factor 1/2, (mq - mp) in the quadratic term).

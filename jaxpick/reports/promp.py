@@ -518,8 +518,10 @@ def format_promp_report(rep: dict) -> str:
           f"{sorted(lab['corrupt'], key=int)}")
     for k in ("start_pose", "end_pose"):
       lines.append(f"  {k} mean: " + " ".join(f"{v:+.2f}" for v in lab[k]["mean"]))
-    lines.append(f"  samples inside the joint limits: {lab['fraction_samples_within_joint_limits']:.3f}"
-          f" (per joint {[round(v, 3) for v in lab['fraction_samples_within_joint_limits_per_joint']]})")
+    lines.append("  samples inside the joint limits: "
+          f"{lab['fraction_samples_within_joint_limits']:.3f}"
+          " (per joint "
+          f"{[round(v, 3) for v in lab['fraction_samples_within_joint_limits_per_joint']]})")
   for part in ("lab_resampled", "sim_demos"):
     if part not in rep:
       continue
@@ -531,7 +533,8 @@ def format_promp_report(rep: dict) -> str:
     lines.append(f"  KL(LOO || full) weight space median {r['loo_kl_full']['median']:.3f}, "
           f"trajectory steps median {r['loo_kl_full_trajectory_steps']['median']:.3f}")
     lines.append(f"  coupling: KL(full || per-DoF) median {c['kl_full_vs_per_dof']['median']:.3f}; "
-          f"held-out log-lik gain median {c['heldout_loglik_gain_full_minus_per_dof']['median']:.2f}"
+          "held-out log-lik gain median "
+          f"{c['heldout_loglik_gain_full_minus_per_dof']['median']:.2f}"
           f"; nearest-demo RMSE of samples full {c['sample_nearest_demo_rmse_full']['mean']:.4f}"
           f" vs per-DoF {c['sample_nearest_demo_rmse_per_dof']['mean']:.4f} rad")
     lines.append(f"  conditioning on the held-out final pose: end error max "

@@ -4,8 +4,9 @@ Two halves:
 - :func:`generator_statistics`: what the camera sees of generated plants (their generated
   pose, :func:`jaxpick.pipeline.observe` from the view pose of their ripe berries) against the
   real annotations: berries per scene, occlusion mix, spacing, unripe box sizes;
-- :func:`plant_rates` (per plant) and :func:`benchmark_rates` (means): pick success, damage and loss rates from a benchmark folder's plant
-  lines (``jaxpick-harvest --benchmark``), with 95 % t-intervals over plants.
+- :func:`plant_rates` (per plant) and :func:`benchmark_rates` (means): pick success, damage and loss
+  rates from a benchmark folder's plant lines (``jaxpick-harvest --benchmark``), with 95 %
+  t-intervals over plants.
 
 Run ``python -m jaxpick.reports.realism [--plants 300] [--bench runs/bench_cluster]
 [--run min_max/pick_one]``: prints the Markdown table.

@@ -19,8 +19,8 @@ from jaxpick.schedule import HEURISTIC_METHODS, heuristic_ranks, order_metrics
 from jaxpick.reports._plots import correspondence_heatmap
 
 METHODS = HEURISTIC_METHODS
-TITLES = {"min_max": "min-max", "easiness": "easiness", "easiness_source": "easiness (the source's, unclipped)",
-          "random": "random order"}
+TITLES = {"min_max": "min-max", "easiness": "easiness",
+          "easiness_source": "easiness (the source's, unclipped)", "random": "random order"}
 
 
 def _summary(ms) -> dict:

@@ -47,7 +47,8 @@ def plot_cluster(demos: dict, cluster_id: int, path: str, every: int = 10) -> No
     ax.set_ylabel(lab[1])
     ax.set_aspect("equal")
     ax.grid(alpha=0.3)
-  axes[0].set_title(f"cluster {cluster_id}, side view: arm capsules at home (grey), at a goal (blue)")
+  axes[0].set_title(f"cluster {cluster_id}, side view: arm capsules at home (grey), "
+                    "at a goal (blue)")
   axes[1].set_title(f"top view: tcp paths of every {every}th demonstration (orange)")
   axes[0].legend(loc="lower left", fontsize=8)
   _plots.save(fig, path, dpi=110)

@@ -220,8 +220,8 @@ def detected_obstacles(targets: list[Target], exclude: int) -> sim.PlantScene | 
     return None
   b = np.array([t.base_point for t in pts])
   r = float(np.median([t.radius for t in pts]))
-  return sim.PlantScene(berries=b, stems=np.stack([b, b + [0.0, 0.0, 1e-3]], 1), leaves=np.zeros((0, 2, 3)),
-                        support=np.zeros((0, 2, 3)), berry_radius=r)
+  return sim.PlantScene(berries=b, stems=np.stack([b, b + [0.0, 0.0, 1e-3]], 1),
+                        leaves=np.zeros((0, 2, 3)), support=np.zeros((0, 2, 3)), berry_radius=r)
 
 
 def validation_reasons(row: dict, thr: sim.Thresholds) -> list[str]:

@@ -22,7 +22,8 @@ from jaxpick.schedule.distance import (
     box_centres, box_distance, intersection_area, overlap_fraction, pairwise_box_distance,
     pairwise_overlap_fraction)
 from jaxpick.schedule.heuristics import (
-    BERRY_SCORE, DEFAULT_DIAG, LEAF_SCORE, easiness_order, easiness_source_order, easiness_ranks, easiness_scores,
+    BERRY_SCORE, DEFAULT_DIAG, LEAF_SCORE, easiness_order, easiness_source_order, easiness_ranks,
+    easiness_scores,
     easiness_scores_padded, min_distances, min_max_order, min_max_ranks, occlusion_scores,
     order_to_ranks, random_ranks, ranks_to_order, box_uniforms, HEURISTIC_METHODS,
     heuristic_ranks)
@@ -36,9 +37,11 @@ __all__ = [
     "box_centres", "box_distance", "intersection_area", "overlap_fraction",
     "pairwise_box_distance", "pairwise_overlap_fraction",
     "min_distances", "occlusion_scores", "easiness_scores_padded", "easiness_scores",
-    "min_max_ranks", "easiness_ranks", "random_ranks", "box_uniforms", "min_max_order", "easiness_order",
+    "min_max_ranks", "easiness_ranks", "random_ranks", "box_uniforms", "min_max_order",
+    "easiness_order",
     "easiness_source_order",
-    "order_to_ranks", "ranks_to_order", "order_metrics", "OrderMetrics", "order_metrics_padded", "kendall_tau",
+    "order_to_ranks", "ranks_to_order", "order_metrics", "OrderMetrics", "order_metrics_padded",
+    "kendall_tau",
     "DEFAULT_DIAG", "LEAF_SCORE", "BERRY_SCORE",
     "RULES", "occlusion_class", "rule_order", "rule_ranks", "nearest_order", "leftmost_order",
     "BASELINES", "baseline_ranks", "evaluate_ranks", "grouped_folds",

@@ -28,7 +28,8 @@ class OrderMetrics:
     diagonal_fraction: ``trace(c) / sum(c)``: the fraction of berries given the same position.
     first_pick_accuracy: fraction of scenes whose predicted first berry is the reference first.
     kendall_tau: mean over scenes of Kendall's tau-b between the two rank arrays
-      (:func:`kendall_tau`, equal to ``scipy.stats.kendalltau``; scenes with fewer than two ranked berries are left out).
+      (:func:`kendall_tau`, equal to ``scipy.stats.kendalltau``; scenes with fewer than two ranked
+      berries are left out).
     kendall_tau_per_scene: ``(S,)`` float64, NaN where undefined.
     n_scenes, n_berries: counts.
   """

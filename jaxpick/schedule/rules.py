@@ -25,7 +25,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxpick.data.scene import Scene
-from jaxpick.schedule.heuristics import _GROUP, _default_mask, _padded_inputs, _ranks, ranks_to_order
+from jaxpick.schedule.heuristics import (_GROUP, _default_mask, _padded_inputs, _ranks,
+                                         ranks_to_order)
 from jaxpick.types import Array, ArrayLike, PRNGKey
 
 RULES = ("rightmost", "class_rightmost", "largest", "lowest", "centre")

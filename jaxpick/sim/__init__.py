@@ -47,7 +47,8 @@ Public API (see ``docs/sim.md``):
 """
 
 from jaxpick.sim._cluster import (ClusterParams, ClusterSim, ClusterState, ForceResult,
-                                  PickOutcome, apply_berry_force, berry_centres, pick_controls, cluster_scene, cluster_xml, execute_pick,
+                                  PickOutcome, apply_berry_force, berry_centres, pick_controls,
+                                  cluster_scene, cluster_xml, execute_pick,
                                   initial_cluster_state, make_cluster_sim)
 from jaxpick.sim._camera import CameraParams, box_to_target, camera_pose, project
 from jaxpick.sim._demos import (approach_direction, check_demos, load_demos, load_or_make_demos,
@@ -86,11 +87,14 @@ from jaxpick.sim._validate import (Thresholds, ValidationResult, group_success_r
 
 __all__ = [
     "EE_NAME", "HOME_Q", "ModelNotFoundError", "arm_xml", "joint_limits", "load_model",
-    "menagerie_path", "model_path", "forward_kinematics", "body_poses", "Geometry", "geometry_for", "ee_pose", "task_space", "mat_to_quat",
+    "menagerie_path", "model_path", "forward_kinematics", "body_poses", "Geometry", "geometry_for",
+    "ee_pose", "task_space", "mat_to_quat",
     "ik_one", "goal_configuration", "PlantScene", "make_cluster", "scene_xml", "CameraParams",
     "camera_pose",
-    "box_to_target", "project", "make_demos", "save_demos", "load_demos", "check_demos", "load_or_make_demos",
-    "min_jerk", "validate", "kinematic_check", "select_best", "best_sample", "resolve_backend", "group_success_rate", "Thresholds",
+    "box_to_target", "project", "make_demos", "save_demos", "load_demos", "check_demos",
+    "load_or_make_demos",
+    "min_jerk", "validate", "kinematic_check", "select_best", "best_sample", "resolve_backend",
+    "group_success_rate", "Thresholds",
     "ValidationResult",
     "rollout_mujoco", "VELOCITY_LIMITS", "ACCELERATION_LIMITS", "TORQUE_LIMITS", "CONTROL_DT",
     "JOINT_NAMES",

@@ -36,7 +36,8 @@ from jaxpick import _paths
 
 ENV_VAR = "JAXPICK_MENAGERIE"
 EE_NAME = "tcp"
-"""Name of the site whose position :func:`forward_kinematics` returns (MJCF ``site``, in ``hand``)."""
+"""Name of the site whose position :func:`forward_kinematics` returns (MJCF ``site``, in
+``hand``)."""
 TCP_OFFSET = 0.1034
 HOME_Q = np.array([-0.09, -1.60, 0.02, -3.07, -0.04, 2.90, 0.87])
 """The research group's home pose (start of the real joint-space demonstrations), rad."""

@@ -375,25 +375,25 @@ def _finish(sim: PlantSim, q_final: np.ndarray, **kw) -> ExecTrace:
 
 
 MJX_MIN_BATCH = 4096
-"""Smallest batch for which ``backend="auto"`` considers an accelerator backend (MJX-JAX or
-MuJoCo Warp) at all; below it MuJoCo C runs. **A threshold set by judgement, not a measured
-crossover.** What was measured (``docs/benchmarks.md``, "Contact-rich rollouts on the GPU"): on one H200
-at N = 1,280 tuned MJX-JAX ran the whole contact-rich rollout at 1.08x the ``mujoco.rollout``
-call on 16 host threads, against a C call timed once, cold, with its 2 GB of outputs allocated
-inside the call; the "1.3x at N = 8,192" that this threshold was first set from was never a
-rollout (8,192 over one isolated ``mjx.step`` of the profile, against C at N = 1,280). MJX-JAX
-also compiles for 25-30 s per new batch shape. So the GPU backends are not chosen for the
-small batches where their lead, if any, would not pay for the compilation."""
+"""Smallest batch for which ``backend="auto"`` considers an accelerator backend (MJX-JAX or MuJoCo
+Warp) at all; below it MuJoCo C runs. **A threshold set by judgement, not a measured crossover.**
+What was measured (``docs/benchmarks.md``, "Contact-rich rollouts on the GPU"): on one H200 at
+N = 1,280 tuned MJX-JAX ran the whole contact-rich rollout at 1.08x the ``mujoco.rollout`` call on
+16 host threads, against a C call timed once, cold, with its 2 GB of outputs allocated inside the
+call; the "1.3x at N = 8,192" that this threshold was first set from was never a rollout (8,192 over
+one isolated ``mjx.step`` of the profile, against C at N = 1,280). MJX-JAX also compiles for 25-30 s
+per new batch shape. So the GPU backends are not chosen for the small batches where their lead, if
+any, would not pay for the compilation."""
 
 MEASURED_CONTACT_RATES: dict[str, dict[int, float]] = {
     "mujoco": {1280: 4.25e5},
     "mjx": {1280: 4.60e5},
 }
 """Physics substeps per second of the contact-rich reach batch (``docs/benchmarks.md``,
-"Contact-rich rollouts on the GPU"), by backend and batch size N, on one lent NVIDIA H200 / H100 with
-``mujoco.rollout`` on its 16 host threads: MuJoCo C ``"mujoco"`` (the ``rollout`` call as
-:func:`execute` makes it), tuned MJX-JAX ``"mjx"`` (:data:`TUNED_MJX`) and MuJoCo Warp
-``"warp"``. :func:`explain_backend` picks from these."""
+"Contact-rich rollouts on the GPU"), by backend and batch size N, on one lent NVIDIA H200 / H100
+with ``mujoco.rollout`` on its 16 host threads: MuJoCo C ``"mujoco"`` (the ``rollout`` call as
+:func:`execute` makes it), tuned MJX-JAX ``"mjx"`` (:data:`TUNED_MJX`) and MuJoCo Warp ``"warp"``.
+:func:`explain_backend` picks from these."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -663,12 +663,12 @@ class MjxOptions:
 REFERENCE_MJX = MjxOptions()
 """The model's own settings (Newton, 100 iterations, 50 line-search iterations, every pair)."""
 TUNED_MJX = MjxOptions(iterations=4, ls_iterations=8, max_contact_points=16)
-"""The default of :func:`make_mjx_executor`: the fastest setting of the issue-14 sweep that
-keeps the outcome agreement with MuJoCo C (``docs/benchmarks.md``, "MJX-JAX tuned against MuJoCo C"):
-4 Newton iterations, 8 line-search iterations, the 16 deepest of the 234 candidate contacts.
-On one H200, 20 candidates x 64 samples x 200 steps of plant 5: 4.43 s against 11.12 s with
-the model's own settings (2.5x), picked outcome agreement with C 0.988 (0.991 for the
-model's settings), target-damage and neighbour-damage agreement 1.000 for both."""
+"""The default of :func:`make_mjx_executor`: the fastest setting of the issue-14 sweep that keeps
+the outcome agreement with MuJoCo C (``docs/benchmarks.md``, "MJX-JAX tuned against MuJoCo C"): 4
+Newton iterations, 8 line-search iterations, the 16 deepest of the 234 candidate contacts. On one
+H200, 20 candidates x 64 samples x 200 steps of plant 5: 4.43 s against 11.12 s with the model's own
+settings (2.5x), picked outcome agreement with C 0.988 (0.991 for the model's settings),
+target-damage and neighbour-damage agreement 1.000 for both."""
 
 
 def mjx_model_for(sim: PlantSim, options: MjxOptions = REFERENCE_MJX):

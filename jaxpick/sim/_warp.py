@@ -1,13 +1,13 @@
 """MJX-Warp executor of the physical plants: the same reaches as :func:`make_mjx_executor`,
 stepped by MuJoCo Warp (``mujoco_warp``, the solver behind MJX's ``impl="warp"``).
 
-MJX-JAX has static shapes: every step it builds every candidate contact and every joint-limit
-row and solves densely in all dofs (``docs/benchmarks.md``, "MJX-JAX tuned against MuJoCo C"). MuJoCo Warp keeps
-MuJoCo C's dynamic constraint set (only the active contacts and limits enter the solver, up
-to ``nconmax`` / ``njmax`` a world) and runs N worlds in one set of Warp kernels. It is the
-copy of ``mujoco_warp`` that ``mujoco-mjx`` 3.17.0 vendors
-(``mujoco.mjx.third_party.mujoco_warp``), with ``warp-lang`` 1.18.0 (the version of that
-package's ``[warp]`` extra). Neither is a dependency of jaxpick: the backend is optional.
+MJX-JAX has static shapes: every step it builds every candidate contact and every joint-limit row
+and solves densely in all dofs (``docs/benchmarks.md``, "MJX-JAX tuned against MuJoCo C"). MuJoCo
+Warp keeps MuJoCo C's dynamic constraint set (only the active contacts and limits enter the solver,
+up to ``nconmax`` / ``njmax`` a world) and runs N worlds in one set of Warp kernels. It is the copy
+of ``mujoco_warp`` that ``mujoco-mjx`` 3.17.0 vendors (``mujoco.mjx.third_party.mujoco_warp``), with
+``warp-lang`` 1.18.0 (the version of that package's ``[warp]`` extra). Neither is a dependency of
+jaxpick: the backend is optional.
 
 On a CUDA device one control step (``substeps`` physics steps, the touch-force and hinge-angle
 reductions, the record of the arm angles) is captured once as a CUDA graph and replayed; on

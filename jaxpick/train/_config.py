@@ -114,7 +114,8 @@ FIELDS: dict[str, FieldSpec] = TrainConfig.specs()
 """Type and range of every :class:`TrainConfig` field (from the fields' declarations)."""
 
 config_from_dict = TrainConfig.from_dict
-"""``config_from_dict(d, *, source=None, sources=None)``: :meth:`jaxpick._config.Config.from_dict`."""
+"""``config_from_dict(d, *, source=None, sources=None)``:
+:meth:`jaxpick._config.Config.from_dict`."""
 
 
 def load_config(path: str | os.PathLike | None = DEFAULT_CONFIG,

@@ -187,7 +187,8 @@ def train_and_evaluate(config: TrainConfig, workdir: str | os.PathLike, *,
     meta["epoch"] = epoch
     train_loss = float(np.mean(jax.device_get(losses)))
     if epoch % config.eval_every == 0 or epoch == config.epochs:
-      hm = evaluate(jax.device_get(state.params), data.hold, data.hold_scenes, data.eval_budget, config)
+      hm = evaluate(jax.device_get(state.params), data.hold, data.hold_scenes, data.eval_budget,
+                    config)
       rec = {"epoch": epoch, "step": int(state.step), "train_loss": train_loss,
              "holdout_loss": hm["loss"]}
       rec.update({f"holdout_{k}": hm[k] for k in

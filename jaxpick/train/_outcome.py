@@ -483,7 +483,8 @@ def label_metrics(config: OutcomeTrainConfig, params, records: Sequence[dict]) -
   for k, v in vals.items():
     v = np.asarray(v, np.float64)
     out[f"value_{k}"] = _mean_se(v)
-  out["value_model_minus_min_max"] = _mean_se(np.asarray(vals["model"]) - np.asarray(vals["min_max"]))
+  out["value_model_minus_min_max"] = _mean_se(np.asarray(vals["model"])
+                                              - np.asarray(vals["min_max"]))
   if len(vals["nearest"]) == len(vals["model"]):
     out["value_model_minus_nearest"] = _mean_se(np.asarray(vals["model"])
                                                 - np.asarray(vals["nearest"]))
@@ -594,7 +595,8 @@ def _dense_graph(boxes, ripe, occ, mask, size, depth, *, config: OutcomeTrainCon
   nodes = {"x": pad(x, 0), "mask": pad(keep, False), "pickable": pad(pick, False)}
   g = jraph.GraphsTuple(nodes=nodes, edges={"e": e, "mask": keep[s] & keep[r]},
                         senders=jnp.asarray(s), receivers=jnp.asarray(r), globals=None,
-                        n_node=jnp.array([n, 1], jnp.int32), n_edge=jnp.array([len(s), 0], jnp.int32))
+                        n_node=jnp.array([n, 1], jnp.int32),
+                        n_edge=jnp.array([len(s), 0], jnp.int32))
   return g, pick
 
 

@@ -180,7 +180,8 @@ def cross_validate(config: TrainConfig, scenes: Sequence[Scene] | None = None, *
     for b in BASELINES:
       preds[b] = baseline_ranks(scenes, b, seed=seed)
   return {"methods": _method_table(preds, scenes, "gat"), "folds": folds.tolist(),
-          "groups": groups.tolist(), "ranks": {n: [r.tolist() for r in v] for n, v in preds.items()},
+          "groups": groups.tolist(),
+          "ranks": {n: [r.tolist() for r in v] for n, v in preds.items()},
           "n_scenes": len(scenes), "n_groups": int(groups.max()) + 1 if len(groups) else 0,
           "k": k, "seed": seed, "seconds": time.perf_counter() - t0, "notes": notes}
 

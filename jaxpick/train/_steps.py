@@ -37,7 +37,8 @@ def create_optimizer(*, optimizer: str = "adamw", learning_rate: float = 3e-3,
   """
   if schedule == "cosine":
     lr = optax.warmup_cosine_decay_schedule(0.0, learning_rate, max(warmup_steps, 1),
-                                            max(total_steps, warmup_steps + 2), learning_rate * 0.05)
+                                            max(total_steps, warmup_steps + 2),
+                                            learning_rate * 0.05)
   else:
     lr = learning_rate
   opt = (optax.adamw(lr, weight_decay=weight_decay) if optimizer == "adamw" else optax.adam(lr))
