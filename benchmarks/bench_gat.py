@@ -123,7 +123,8 @@ def bench_data_parallel(batches_np, steps, warmup):
 
 
 def bench_dense(graph_lists, n_max, steps, warmup):
-  """The same model and loss in the dense per-graph formulation (jaxpick.models.DenseGATScheduler)."""
+  """The same model and loss in the dense per-graph formulation
+  (jaxpick.models.DenseGATScheduler)."""
   import functools
   import jax
   import jax.numpy as jnp
@@ -153,11 +154,13 @@ def bench_dense(graph_lists, n_max, steps, warmup):
   v.block_until_ready()
   compile_s = time.perf_counter() - t0
   for i in range(warmup):
-    params, opt_state, v = step(params, opt_state, dense[i % len(dense)], jax.random.fold_in(key, i))
+    params, opt_state, v = step(params, opt_state, dense[i % len(dense)],
+                                jax.random.fold_in(key, i))
   v.block_until_ready()
   t0 = time.perf_counter()
   for i in range(steps):
-    params, opt_state, v = step(params, opt_state, dense[i % len(dense)], jax.random.fold_in(key, i))
+    params, opt_state, v = step(params, opt_state, dense[i % len(dense)],
+                                jax.random.fold_in(key, i))
   jax.block_until_ready(params)
   return (time.perf_counter() - t0) / steps, compile_s
 

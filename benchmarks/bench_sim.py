@@ -130,9 +130,11 @@ def main():
   print(f"\n{'N':>6} {'MJX steps/s':>12} {'C steps/s':>12} {'MJX/C':>7} {'compile s':>9} "
         f"{'val MJX traj/s':>14} {'val C traj/s':>12} {'|dq| max':>9}")
   for r in rows:
-    print(f"{r['N']:>6} {r['mjx_steps_per_s']:>12.3g} {r.get('c_steps_per_s', float('nan')):>12.3g} "
+    print(f"{r['N']:>6} {r['mjx_steps_per_s']:>12.3g} "
+          f"{r.get('c_steps_per_s', float('nan')):>12.3g} "
           f"{r.get('mjx_over_c', float('nan')):>7.2f} {r['mjx_compile_s']:>9.1f} "
-          f"{r['validate_mjx_traj_per_s']:>14.3g} {r.get('validate_c_traj_per_s', float('nan')):>12.3g} "
+          f"{r['validate_mjx_traj_per_s']:>14.3g} "
+          f"{r.get('validate_c_traj_per_s', float('nan')):>12.3g} "
           f"{r.get('max_abs_q_diff', float('nan')):>9.1e}")
   os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
   with open(args.out, "w") as f:

@@ -114,7 +114,8 @@ def main(argv=None):
   a = ap.parse_args(argv)
   t_start = time.perf_counter()
   left = lambda: a.budget_s - (time.perf_counter() - t_start)  # noqa: E731
-  reps_at = lambda nn: a.reps if nn == min(a.n) or a.reps_large is None else a.reps_large  # noqa: E731
+  reps_at = lambda nn: (a.reps if nn == min(a.n) or a.reps_large is None  # noqa: E731
+                        else a.reps_large)
   z = np.load(a.batch)
   traj0, owner = z["traj"].astype(np.float64), z["owner"]
   if a.limit:

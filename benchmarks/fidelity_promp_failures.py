@@ -16,8 +16,17 @@ for c, b in [(2, 4), (2, 5)]:
   plant = sim.make_cluster(c, 8)
   qv = pipeline.view_configuration(plant.berries)
   key = jax.random.fold_in(jax.random.fold_in(jax.random.key(0), 1), c * 1000 + b)
-  plan = pipeline.plan_reach_task(lib, plant.berries[b], q_start=qv, key=key, plant=plant, num_samples=16, backend="mujoco")
+  plan = pipeline.plan_reach_task(lib, plant.berries[b], q_start=qv, key=key, plant=plant,
+                                  num_samples=16, backend="mujoco")
   r = plan.result
   bad = ~r["success"]
-  print(c, b, "fail", bad.sum(), "collision", r["collision"][bad].sum(), "minclr plant", np.round(r["min_clearance_plant"][bad], 4), "self", np.round(r["min_clearance_self"][bad], 4), "floor", np.round(r["min_clearance_floor"][bad],4))
-  print(" jl", np.round(r["joint_limit_violation"][bad], 4), "vel", np.round(r["peak_velocity"][bad].max(1), 2), "acc", np.round(r["peak_acceleration"][bad].max(1), 1), "torque", np.round(r["peak_torque_ratio"][bad], 2), "track", np.round(r["tracking_error"][bad], 3), "fd", np.round(r["final_distance"][bad], 4))
+  print(c, b, "fail", bad.sum(), "collision", r["collision"][bad].sum(),
+        "minclr plant", np.round(r["min_clearance_plant"][bad], 4),
+        "self", np.round(r["min_clearance_self"][bad], 4),
+        "floor", np.round(r["min_clearance_floor"][bad],4))
+  print(" jl", np.round(r["joint_limit_violation"][bad], 4),
+        "vel", np.round(r["peak_velocity"][bad].max(1), 2),
+        "acc", np.round(r["peak_acceleration"][bad].max(1), 1),
+        "torque", np.round(r["peak_torque_ratio"][bad], 2),
+        "track", np.round(r["tracking_error"][bad], 3),
+        "fd", np.round(r["final_distance"][bad], 4))

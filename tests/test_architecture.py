@@ -31,7 +31,8 @@ def _package(f):
 
 def test_no_private_module_import_crosses_a_package_boundary():
   bad = []
-  files = [*ROOT.rglob("*.py"), *(REPO / "scripts").glob("*.py"), *(REPO / "benchmarks").glob("*.py")]
+  files = [*ROOT.rglob("*.py"), *(REPO / "scripts").glob("*.py"),
+           *(REPO / "benchmarks").glob("*.py")]
   for f in files:
     own = _package(f) if f.is_relative_to(ROOT) else None
     for line, module, names in _imports(f):

@@ -66,7 +66,8 @@ def test_descriptor_as_node_feature_and_cnn_trains_jointly(synth):
     state, l = train_step(state, batch, key, model=model, loss_config=lcfg, tx=tx)
     losses.append(float(l))
   assert losses[-1] < losses[0]
-  moved = jax.tree.map(lambda a, b: float(np.abs(np.asarray(a) - b).max()), state.params["cnn"], cnn0)
+  moved = jax.tree.map(lambda a, b: float(np.abs(np.asarray(a) - b).max()), state.params["cnn"],
+                       cnn0)
   assert max(jax.tree.leaves(moved)) > 0     # the CNN is trained jointly
   with pytest.raises(ValueError, match="crops"):
     no_crops = to_device(pad_batch(scenes_to_graphs(scenes, GraphConfig(features=("box",))),

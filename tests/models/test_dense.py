@@ -19,7 +19,8 @@ def random_scene(rng, name):
   order = np.zeros(n, int)
   order[ripe] = rng.permutation(int(ripe.sum())) + 1
   return Scene(file_name=name, width=1280, height=720,
-               boxes=np.concatenate([rng.uniform(0, 1100, (n, 2)), rng.uniform(30, 150, (n, 2))], 1),
+               boxes=np.concatenate([rng.uniform(0, 1100, (n, 2)),
+                                     rng.uniform(30, 150, (n, 2))], 1),
                ripe=ripe, occlusion=np.where(ripe, rng.integers(0, 4, n), -1), order=order)
 
 

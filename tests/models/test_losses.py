@@ -16,7 +16,8 @@ def _graph(order, pickable):
   n = len(order)
   return jraph.GraphsTuple(
       nodes={"x": np.zeros((n, 1), np.float32), "pickable": np.asarray(pickable, bool),
-             "order": np.asarray(order, np.int32), "easiness": np.linspace(0, 1, n, dtype=np.float32)},
+             "order": np.asarray(order, np.int32),
+             "easiness": np.linspace(0, 1, n, dtype=np.float32)},
       edges=np.zeros((0, 1), np.float32), senders=np.zeros(0, np.int32),
       receivers=np.zeros(0, np.int32), globals=None, n_node=np.array([n], np.int32),
       n_edge=np.array([0], np.int32))
@@ -79,7 +80,8 @@ def test_pick_and_first_losses_by_hand():
   sig = lambda x: 1 / (1 + np.exp(-x))
   want = (-np.log(1 - sig(0.3)) - 3.0 * np.log(sig(-0.2))) / 2
   np.testing.assert_allclose(bce, want, rtol=1e-5)
-  two = float(loss_fn(jnp.asarray(s[:, None]), g, LossConfig(head="first", first_two_positive=True)))
+  two = float(loss_fn(jnp.asarray(s[:, None]), g,
+                      LossConfig(head="first", first_two_positive=True)))
   np.testing.assert_allclose(two, (-np.log(sig(0.3)) - np.log(sig(-0.2))) / 2, rtol=1e-5)
 
 

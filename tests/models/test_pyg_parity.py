@@ -105,7 +105,8 @@ def test_checkpoint_matches_pyg(name):
   graphs = source_graphs()
   with torch.no_grad():
     data = [tg.data.Data(x=torch.tensor(g.nodes["x"]),
-                         edge_index=torch.tensor(np.stack([g.senders, g.receivers]), dtype=torch.long),
+                         edge_index=torch.tensor(np.stack([g.senders, g.receivers]),
+                                                 dtype=torch.long),
                          edge_attr=torch.tensor(g.edges)) for g in graphs]
     b = tg.data.Batch.from_data_list(data)
     want = net(b.x, b.edge_index, b.edge_attr).numpy()[:, 0]

@@ -55,15 +55,18 @@ def test_distribution_round_trip_through_lab_format():
 
 
 @pytest.mark.parametrize("mutate,msg", [
-    (lambda e: e[2]["mean_vector"].__setitem__(3, float("nan")), "DoF 3: mean_vector has non-finite"),
-    (lambda e: e[0]["covariance_vector"].__setitem__(0, float("inf")), "DoF 1: covariance_vector has non-finite"),
+    (lambda e: e[2]["mean_vector"].__setitem__(3, float("nan")),
+     "DoF 3: mean_vector has non-finite"),
+    (lambda e: e[0]["covariance_vector"].__setitem__(0, float("inf")),
+     "DoF 1: covariance_vector has non-finite"),
     (lambda e: e[4]["mean_vector"].pop(), "DoF 5: mean_vector has 7 values"),
     (lambda e: e[1]["covariance_vector"].pop(), "DoF 2: covariance_vector has 8 values"),
     (lambda e: e.pop(), "6 entries, expected 7"),
     (lambda e: e[0].pop("mean_vector"), "DoF 1: not a dict"),
     (lambda e: e[6]["covariance_vector"].__setitem__(0, -2.0), "DoF 7: negative singular value"),
     (lambda e: [x.__setitem__("mean_vector", list(e[0]["mean_vector"])) for x in e], "identical"),
-    (lambda e: e[3].__setitem__("mean_vector", [x + 2.0 for x in e[3]["mean_vector"]]), "DoF 4: mean trajectory"),
+    (lambda e: e[3].__setitem__("mean_vector", [x + 2.0 for x in e[3]["mean_vector"]]),
+     "DoF 4: mean trajectory"),
 ])
 def test_corrupt_entries_are_reported(tmp_path, mutate, msg):
   rng = np.random.default_rng(2)

@@ -1,4 +1,5 @@
-"""jaxpick-calibrate (scripts/calibrate_hand_eye.py) on a recorded-style pose file (joint angles, O_T_EE, rvec)."""
+"""jaxpick-calibrate (scripts/calibrate_hand_eye.py) on a recorded-style pose file (joint angles,
+O_T_EE, rvec)."""
 
 import json
 

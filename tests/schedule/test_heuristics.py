@@ -195,7 +195,8 @@ def test_permuting_a_real_files_annotations_changes_no_result(tmp_path):
     assert ma.to_dict(per_scene=True) == mb.to_dict(per_scene=True)
   # Index tie-breaks on the file order would read the answer (0.58 first-pick in NOTES.md);
   # ours does not: min-max stays near its shuffled-tie value.
-  assert order_metrics(heuristic_ranks(sa, "min_max"), [s.order for s in sa]).first_pick_accuracy < 0.52
+  assert order_metrics(heuristic_ranks(sa, "min_max"),
+                       [s.order for s in sa]).first_pick_accuracy < 0.52
 
 
 def test_easiness_source_keeps_negative_distances_hand_computed():

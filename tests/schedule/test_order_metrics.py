@@ -100,4 +100,5 @@ def test_padded_jax_metrics_match(pairs):
   ref = order_metrics(list(pred), list(human))
   assert float(np.mean(first)) == pytest.approx(ref.first_pick_accuracy)
   assert float(np.sum(same) / np.sum(m)) == pytest.approx(ref.diagonal_fraction)
-  assert float(np.mean(np.asarray(tau)[np.asarray(m) >= 2])) == pytest.approx(ref.kendall_tau, abs=1e-6)
+  assert (float(np.mean(np.asarray(tau)[np.asarray(m) >= 2]))
+          == pytest.approx(ref.kendall_tau, abs=1e-6))

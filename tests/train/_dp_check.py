@@ -16,8 +16,8 @@ from test_train import _scene  # noqa: E402
 from jaxpick.graphs import budget_for, pad_batch, scenes_to_graphs, to_device  # noqa: E402
 from jaxpick.models import SOURCE_HPARAMS, GATScheduler, LossConfig  # noqa: E402
 from jaxpick.train import create_optimizer, init_state, train_step  # noqa: E402
-from jaxpick.train._parallel import (data_parallel_train_step, make_mesh, replicate, shard,  # noqa: E402
-                                     stacked_batches)
+from jaxpick.train._parallel import (data_parallel_train_step, make_mesh, replicate,  # noqa: E402
+                                     shard, stacked_batches)
 
 
 def main():

@@ -13,7 +13,8 @@ HERE = pathlib.Path(__file__).parent
 
 def test_sharded_step_equals_unsharded_step():
   env = dict(os.environ)
-  env["XLA_FLAGS"] = (env.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=4").strip()
+  env["XLA_FLAGS"] = (env.get("XLA_FLAGS", "")
+                      + " --xla_force_host_platform_device_count=4").strip()
   env["JAX_PLATFORMS"] = "cpu"
   r = subprocess.run([sys.executable, str(HERE / "_dp_check.py")], env=env, capture_output=True,
                      text=True, timeout=600, cwd=HERE.parents[1])

@@ -78,7 +78,8 @@ def test_last_pick_features_measure_the_distance_to_the_last_human_pick():
   s = _scene(4, seed=3)
   graphs, _ = teacher_forcing_graphs([s], CONFIG)
   off = sum({"box": 4, "occ_onehot": 5, "ripe": 1, "rel_x": 2, "rel_y": 2, "rel_area": 2,
-             "rel_class": 2, "centroid": 2}[f] for f in CONFIG.features[:CONFIG.features.index("last")])
+             "rel_class": 2, "centroid": 2}[f]
+            for f in CONFIG.features[:CONFIG.features.index("last")])
   assert np.all(graphs[0].nodes["x"][:, off + 3] == 0)     # no last pick at t = 0
   assert np.all(graphs[1].nodes["x"][:, off + 3] == 1)
 

@@ -149,7 +149,8 @@ def test_ensemble_member_zero_is_the_single_run_and_sweep_agrees(run):
   sw = seed_sweep(quick, root / "sweep", [0, 1], group=2, train_scenes=train, val_scenes=val)
   assert sw["models"][0]["first_pick_accuracy"] == rep["gat"]["first_pick_accuracy"]
   assert sw["models"][1]["first_pick_accuracy"] == ens["members"][1]["first_pick_accuracy"]
-  assert sw["ensembles"][0]["first_pick_accuracy"] == pytest.approx(ens["gat"]["first_pick_accuracy"])
+  assert sw["ensembles"][0]["first_pick_accuracy"] == pytest.approx(
+      ens["gat"]["first_pick_accuracy"])
   assert sw["pick_one"]["first_pick_accuracy"]["mean"] == pytest.approx(
       sw["single"]["first_pick_accuracy"]["mean"])   # the first round is the same forward pass
   assert (root / "sweep" / "sweep.json").exists()
