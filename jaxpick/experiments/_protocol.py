@@ -32,6 +32,35 @@ def _digest(plan: dict) -> str:
   return hashlib.sha256(json.dumps(plan, sort_keys=True).encode()).hexdigest()
 
 
+def _write_hashed(path: pathlib.Path, key: str, body: dict) -> str:
+  """Writes ``{key: body, "sha256": ..., "written": now}`` to ``path``; returns the digest."""
+  digest = _digest(body)
+  path.write_text(json.dumps({key: body, "sha256": digest,
+                              "written": datetime.datetime.now(datetime.timezone.utc)
+                              .isoformat(timespec="seconds")}, indent=1) + "\n")
+  return digest
+
+
+def _read_hashed(path: pathlib.Path, key: str, what: str, writer: str, missing: str) -> dict:
+  """The document :func:`_write_hashed` wrote at ``path``, its hash checked.
+
+  Raises:
+    ValueError: no file (``missing`` says what to do), not such a document, or edited.
+  """
+  if not path.is_file():
+    raise ValueError(f"{what} {path}: no such file ({missing})")
+  try:
+    doc = json.loads(path.read_text())
+    body, digest = doc[key], doc["sha256"]
+    doc["written"]
+  except (json.JSONDecodeError, KeyError, TypeError) as e:
+    raise ValueError(f"{what} {path}: not written by {writer} ({e})") from None
+  if _digest(body) != digest:
+    raise ValueError(f"{what} {path}: its contents do not match its SHA-256; it was edited "
+                     "after it was written")
+  return doc
+
+
 def write_plan(path, plan: dict) -> str:
   """Writes the pre-registered ``plan`` to ``path`` with its SHA-256 and the time, and
   returns the digest. A plan already at ``path`` is never overwritten.
@@ -46,11 +75,7 @@ def write_plan(path, plan: dict) -> str:
   if path.exists():
     raise ValueError(f"write_plan: {path} exists; a registered plan is never rewritten")
   path.parent.mkdir(parents=True, exist_ok=True)
-  digest = _digest(plan)
-  path.write_text(json.dumps({"plan": plan, "sha256": digest,
-                              "written": datetime.datetime.now(datetime.timezone.utc)
-                              .isoformat(timespec="seconds")}, indent=1) + "\n")
-  return digest
+  return _write_hashed(path, "plan", plan)
 
 
 def check_plan(path, outputs: Sequence = ()) -> dict:
@@ -62,16 +87,7 @@ def check_plan(path, outputs: Sequence = ()) -> dict:
       than the plan.
   """
   path = pathlib.Path(path)
-  if not path.is_file():
-    raise ValueError(f"plan {path}: no such file (write it with write_plan before the run)")
-  try:
-    doc = json.loads(path.read_text())
-    plan, digest = doc["plan"], doc["sha256"]
-  except (json.JSONDecodeError, KeyError, TypeError) as e:
-    raise ValueError(f"plan {path}: not a plan written by write_plan ({e})") from None
-  if _digest(plan) != digest:
-    raise ValueError(f"plan {path}: its contents do not match its SHA-256; it was edited "
-                     "after registration")
+  doc = _read_hashed(path, "plan", "plan", "write_plan", "write it with write_plan before the run")
   written = datetime.datetime.fromisoformat(doc["written"])
   for out in outputs:
     out = pathlib.Path(out)
@@ -122,12 +138,8 @@ def freeze_files(manifest, folders: Sequence[str], info: dict) -> str:
   empty = [f for f in folders if not any(k.startswith(f"{f}/") for k in files)]
   if empty:
     raise ValueError(f"freeze_files: {empty} hold no file")
-  body = {"info": info, "folders": list(folders), "files": files}
-  digest = _digest(body)
-  manifest.write_text(json.dumps({"frozen": body, "sha256": digest,
-                                  "written": datetime.datetime.now(datetime.timezone.utc)
-                                  .isoformat(timespec="seconds")}, indent=1) + "\n")
-  return digest
+  return _write_hashed(manifest, "frozen", {"info": info, "folders": list(folders),
+                                            "files": files})
 
 
 def check_frozen(manifest) -> dict:
@@ -138,16 +150,12 @@ def check_frozen(manifest) -> dict:
     ValueError: no manifest, an edited manifest, or a file changed, missing or added (named).
   """
   manifest = pathlib.Path(manifest)
-  if not manifest.is_file():
-    raise ValueError(f"frozen files {manifest}: no such manifest (freeze them first)")
+  doc = _read_hashed(manifest, "frozen", "frozen files", "freeze_files",
+                     "freeze them first")
   try:
-    doc = json.loads(manifest.read_text())
-    body, digest = doc["frozen"], doc["sha256"]
-    folders, files = body["folders"], body["files"]
-  except (json.JSONDecodeError, KeyError, TypeError) as e:
-    raise ValueError(f"frozen files {manifest}: not a manifest of freeze_files ({e})") from None
-  if _digest(body) != digest:
-    raise ValueError(f"frozen files {manifest}: its contents do not match its SHA-256")
+    folders, files = doc["frozen"]["folders"], doc["frozen"]["files"]
+  except (KeyError, TypeError) as e:
+    raise ValueError(f"frozen files {manifest}: not written by freeze_files ({e})") from None
   now = _tree_digests(manifest.parent, folders)
   changed = sorted(k for k in files if k in now and now[k] != files[k])
   missing = sorted(set(files) - set(now))

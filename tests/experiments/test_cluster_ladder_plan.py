@@ -54,7 +54,7 @@ def test_the_run_uses_only_the_frozen_rungs(tmp_path, monkeypatch):
   monkeypatch.setattr(mod, "MODELS", models)
   monkeypatch.setattr(mod, "FROZEN", models / "frozen.json")
   out = tmp_path / "out" / "plants.jsonl"
-  with pytest.raises(SystemExit, match="no such manifest"):
+  with pytest.raises(SystemExit, match="no such file"):
     mod._frozen_job(out)
   for name in ("gat", "outcome"):
     (tmp_path / name / "checkpoints").mkdir(parents=True)

@@ -25,7 +25,7 @@ def test_a_plan_is_hashed_never_rewritten_and_checked(tmp_path):
   doc = json.loads(path.read_text())
   doc["plan"]["plants"] = [0, 1]                      # edited after registration
   path.write_text(json.dumps(doc))
-  with pytest.raises(ValueError, match="edited after registration"):
+  with pytest.raises(ValueError, match="edited after it was written"):
     experiments.check_plan(path)
   with pytest.raises(ValueError, match="no such file"):
     experiments.check_plan(tmp_path / "none.json")
