@@ -69,6 +69,7 @@ def test_a_bad_config_file_is_named(tmp_path):
     _runconfig.resolve(demos._parser, "demos.json", ["--config", str(tmp_path / "none.json")])
 
 
+@pytest.mark.slow   # 21 s from a cold cache: CI runs it with the slow tests
 def test_the_command_writes_its_resolved_config(tmp_path, capsys):
   assert demos.main(["--out", str(tmp_path), "--per-target", "2", "--berries", "2",
                      "--set", "t_max=160"]) == 0

@@ -64,6 +64,7 @@ def test_mjx(batch, results):
                                                        backend="mjx").as_numpy()))
 
 
+@pytest.mark.slow   # 42 s from a cold cache: CI runs it with the slow tests
 def test_sharded_mjx_and_mujoco_equal_the_one_device_run(batch, results, tmp_path):
   """The 4-device sharded run (a fresh process, which loads MJX's programs from the session's
   compilation cache or compiles them) equals the one-device run of both backends."""

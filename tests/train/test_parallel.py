@@ -11,6 +11,7 @@ import pytest
 HERE = pathlib.Path(__file__).parent
 
 
+@pytest.mark.slow   # 41 s from a cold cache: CI runs it with the slow tests
 def test_sharded_step_equals_unsharded_step():
   env = dict(os.environ)
   env["XLA_FLAGS"] = (env.get("XLA_FLAGS", "")

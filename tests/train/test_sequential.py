@@ -117,6 +117,7 @@ def test_decoding_is_permutation_invariant(seed):
   np.testing.assert_array_equal(rp, r[perm])
 
 
+@pytest.mark.slow   # 23 s from a cold cache: CI runs it with the slow tests
 def test_beam_width_one_equals_greedy_and_beam_never_scores_lower():
   scenes = [_scene(4, seed=k, n_unripe=1) for k in range(6)]
   model, params = _model_params(members=2)
@@ -192,6 +193,7 @@ def real_small():
     pytest.skip(f"the real scheduling data is needed here: {e}")
 
 
+@pytest.mark.slow   # 57 s from a cold cache: CI runs it with the slow tests
 def test_run_checkpoint_restore_and_eval_end_to_end(tmp_path, real_small):
   from jaxpick.cli import evaluate
   from jaxpick.train import predict_sequential, restore_sequential, train_sequential_run
