@@ -102,14 +102,6 @@ def check_plan(path, outputs: Sequence = ()) -> dict:
   return doc
 
 
-def _file_digest(path: pathlib.Path) -> str:
-  h = hashlib.sha256()
-  with open(path, "rb") as f:
-    for block in iter(lambda: f.read(1 << 20), b""):
-      h.update(block)
-  return h.hexdigest()
-
-
 def _tree_digests(root: pathlib.Path, folders: Sequence[str]) -> dict:
   out = {}
   for folder in folders:
@@ -118,7 +110,8 @@ def _tree_digests(root: pathlib.Path, folders: Sequence[str]) -> dict:
       raise ValueError(f"{base}: no such folder")
     for f in sorted(base.rglob("*")):
       if f.is_file():
-        out[f.relative_to(root).as_posix()] = _file_digest(f)
+        with open(f, "rb") as fh:
+          out[f.relative_to(root).as_posix()] = hashlib.file_digest(fh, "sha256").hexdigest()
   return out
 
 
