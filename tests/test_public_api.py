@@ -52,7 +52,7 @@ def test_pipeline_surface():
   for name in ("observe", "Observation", "view_configuration", "fit_library", "ProMPLibrary",
                "plan_reach", "ReachPlan", "pregrasp_goal", "harvest", "HarvestResult",
                "PickRecord", "compare_modes", "heuristic_scheduler", "gat_scheduler", "MODES",
-               "harvest_physical", "harvest_plant", "BenchmarkConfig",
+               "harvest_physical", "harvest_plant", "PlantMemo", "BenchmarkConfig",
                "label_plant", "rollout_candidates", "ExpectedOutcomeOracle",
                "nearest_scheduler"):
     assert hasattr(p, name), name

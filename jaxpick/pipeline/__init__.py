@@ -19,7 +19,8 @@ Public API (see ``docs/pipeline.md``):
   :func:`gat_scheduler`
 - the physical harvest benchmark (plants that move, bruise and lose berries;
   ``docs/pipeline.md``): :func:`harvest_physical` (Pick-One, Pick-All, ``"oracle"``;
-  :func:`harvest_plant`: every run of one plant, its benchmark line) /
+  :func:`harvest_plant`: every run of one plant, its benchmark line, the runs sharing their
+  identical picks through :class:`PlantMemo`) /
   :class:`PhysHarvest`, :class:`PickAttempt`, :class:`BenchmarkConfig`, :func:`plan_pick`,
   :func:`random_scheduler`, :data:`BENCHMARK_METRICS`; :func:`benchmark_sim` (a plant for
   ``BenchmarkConfig.physics``, :data:`BENCHMARK_PHYSICS`: ``"reach"`` or ``"cluster"``,
@@ -41,7 +42,7 @@ Public API (see ``docs/pipeline.md``):
 from jaxpick.pipeline._benchmark import METRICS as BENCHMARK_METRICS
 from jaxpick.pipeline._benchmark import PHYSICS as BENCHMARK_PHYSICS
 from jaxpick.pipeline._benchmark import (BenchmarkConfig, PhysHarvest, PickAttempt,
-                                         benchmark_sim, harvest_physical, harvest_plant,
+                                         PlantMemo, benchmark_sim, harvest_physical, harvest_plant,
                                          plan_pick, random_scheduler)
 from jaxpick.pipeline._harvest import (MODES, HarvestResult, PickRecord, Scheduler,
                                        compare_modes, gat_scheduler, harvest,
@@ -68,7 +69,7 @@ __all__ = [
     "plan_reach_task", "task_goal_pose", "task_to_joint",
     "ReturnPlan", "plan_return", "reverse_distribution",
     "BENCHMARK_METRICS", "BenchmarkConfig", "PhysHarvest", "PickAttempt", "harvest_physical",
-    "harvest_plant", "benchmark_sim", "BENCHMARK_PHYSICS",
+    "harvest_plant", "PlantMemo", "benchmark_sim", "BENCHMARK_PHYSICS",
     "plan_pick", "random_scheduler",
     "PickPlan", "make_gat_ranker", "make_sequential_ranker", "plan_first_pick",
     "OUTCOME_TRAIN_SEEDS", "OUTCOME_VALIDATION_SEEDS", "ExpectedOutcomeOracle", "OutcomeConfig",

@@ -32,7 +32,9 @@ pushed berries stay moved).
 
 from __future__ import annotations
 
+import copy
 import dataclasses
+import hashlib
 import time
 from collections.abc import Callable
 
@@ -196,6 +198,91 @@ class _Physics:
             for i, t in enumerate(targets)]
 
 
+def _digest(*parts) -> bytes:
+  """A digest of arrays, numbers and dataclasses of them: equal digests, equal bytes."""
+  h = hashlib.blake2b(digest_size=20)
+
+  def feed(x):
+    if dataclasses.is_dataclass(x):
+      for f in dataclasses.fields(x):
+        h.update(f.name.encode())
+        feed(getattr(x, f.name))
+    elif x is None:
+      h.update(b"\0none")
+    else:
+      a = np.ascontiguousarray(x)
+      h.update(f"{a.dtype.str}{a.shape}".encode())
+      h.update(a.tobytes())
+  for x in parts:
+    feed(x)
+  return h.digest()
+
+
+class PlantMemo:
+  """An exact memo of the picks one plant's runs plan and execute, shared by its runs.
+
+  Under common random numbers two runs of a plant that reach the same plant state and plan
+  the same pick with the same key get the same trajectories, and executing the same
+  trajectory from the same state gives the same outcome (:func:`jaxpick.sim.execute_pick` is
+  deterministic: a fresh ``MjData`` from the state each time). So the first run computes
+  them and the others reuse a copy: every outcome is what it would be without the memo, bit
+  for bit, only sooner (a run's ``wall_seconds`` counts only what it computed itself). The
+  keys are digests of every input (the plant state's and the believed scene's arrays, the
+  target, the view pose, the berry and the PRNG key's data); nothing is evicted, since a
+  plant's picks are a few hundred at most. ``hits`` / ``misses`` count the reuse.
+  """
+
+  def __init__(self, plant_sim, library, cfg: "BenchmarkConfig"):
+    self.plant_sim, self.library, self.cfg = plant_sim, library, cfg
+    self._plans: dict = {}
+    self._picks: dict = {}
+    self.hits = self.misses = 0
+
+  def _get(self, table, key, compute):
+    if key in table:
+      self.hits += 1
+    else:
+      self.misses += 1
+      table[key] = compute()
+    return copy.deepcopy(table[key])
+
+  def check(self, plant_sim, library, cfg) -> None:
+    if plant_sim is not self.plant_sim or library is not self.library or cfg != self.cfg:
+      raise ValueError("PlantMemo: made for another plant, library or configuration")
+
+  def plan(self, target, q_start, believed, present, berry, *, key, top=1):
+    """:func:`plan_pick` with this memo's library and configuration, memoised."""
+    k = _digest(target, q_start, believed, present, berry, jax.random.key_data(key), top)
+    return self._get(self._plans, k, lambda: plan_pick(
+        self.library, target, q_start, believed, present, berry, key=key, cfg=self.cfg,
+        top=top))
+
+  def execute(self, phys, state, rows, targets):
+    """``phys.execute``, memoised per row with the cluster physics (the reach physics runs
+    its rows as one batch, as without a memo)."""
+    if not phys.cluster:
+      return phys.execute(state, rows, targets)
+    out = []
+    for r, t in zip(rows, targets):
+      k = _digest(state, r, int(t))
+      out.append(self._get(self._picks, k, lambda r=r, t=t: phys.execute(state, [r], [t])[0]))
+    return out
+
+
+class _NoMemo:
+  """:class:`PlantMemo`'s interface, computing everything (no memo given)."""
+
+  def __init__(self, library, cfg):
+    self.library, self.cfg = library, cfg
+
+  def plan(self, target, q_start, believed, present, berry, *, key, top=1):
+    return plan_pick(self.library, target, q_start, believed, present, berry, key=key,
+                     cfg=self.cfg, top=top)
+
+  def execute(self, phys, state, rows, targets):
+    return phys.execute(state, rows, targets)
+
+
 def random_scheduler(seed: int) -> Scheduler:
   """Ripe berries in a uniformly random order (NumPy generator seeded once per scheduler)."""
   rng = np.random.default_rng(seed)
@@ -263,7 +350,8 @@ def _metrics(plant: sim.PhysPlant, state: sim.PlantState, n_exec: int, cfg: Benc
 
 def harvest_physical(plant_sim: sim.PlantSim, library: ProMPLibrary, scheduler, *, key: jax.Array,
                      mode: str = "pick_one", cfg: BenchmarkConfig = BenchmarkConfig(),
-                     camera: sim.CameraParams = sim.CameraParams(), mjx_fn=None) -> PhysHarvest:
+                     camera: sim.CameraParams = sim.CameraParams(), mjx_fn=None,
+                     memo: PlantMemo | None = None) -> PhysHarvest:
   """Harvests one physical plant with a scheduler (``mode`` ``"pick_one"`` / ``"pick_all"``)
   or the oracle (``scheduler="oracle"`` or ``"noisy_oracle"``). See the module docstring.
 
@@ -279,15 +367,23 @@ def harvest_physical(plant_sim: sim.PlantSim, library: ProMPLibrary, scheduler, 
   batch shape, so the oracle's shrinking batches compile again). MuJoCo C is the default and
   far faster on CPU (``docs/pipeline.md``).
 
+  ``memo`` (a :class:`PlantMemo` of this plant, library and ``cfg``) shares the planned and
+  executed picks between the runs of one plant: the outcomes are the same, bit for bit.
+
   Raises:
-    ValueError: unknown mode, or a scheduler returning indices that are not ripe detections.
+    ValueError: unknown mode, a scheduler returning indices that are not ripe detections, or
+      a memo made for another plant, library or configuration.
   """
   if cfg.backend == "mjx" and mjx_fn is None and cfg.physics == "reach":
     mjx_fn = sim.make_mjx_executor(plant_sim)   # one executor per harvest, not per reach
   phys = _Physics(plant_sim, cfg, mjx_fn)
+  if memo is not None:
+    memo.check(plant_sim, library, cfg)
+  else:
+    memo = _NoMemo(library, cfg)
   if scheduler in ("oracle", "noisy_oracle"):
     return _harvest_oracle(plant_sim, library, key=key, cfg=cfg, phys=phys,
-                           noisy=scheduler == "noisy_oracle", camera=camera)
+                           noisy=scheduler == "noisy_oracle", camera=camera, memo=memo)
   if mode not in ("pick_one", "pick_all"):
     raise ValueError(f"harvest_physical: mode must be 'pick_one' or 'pick_all', got {mode!r}")
   t0 = time.perf_counter()
@@ -343,14 +439,13 @@ def harvest_physical(plant_sim: sim.PlantSim, library: ProMPLibrary, scheduler, 
     berry = int(obs.berry_index[det])
     k_det, k_reach = jax.random.split(jax.random.fold_in(key, attempt))
     target = first_targets[det] if mode == "pick_all" else _target(obs, det, k_det, cfg, camera)
-    full, clr = plan_pick(library, target, obs.q_view, scene, state.present, berry,
-                          key=k_reach, cfg=cfg)
+    full, clr = memo.plan(target, obs.q_view, scene, state.present, berry, key=k_reach)
     tries[berry] += 1
     err = float(np.linalg.norm(target - phys.centres(state)[berry]))
     if len(full) == 0:
       attempts.append(PickAttempt(attempt, berry, err, float("nan"), None))
     else:
-      (out, state), = phys.execute(state, full[:1], [berry])
+      (out, state), = memo.execute(phys, state, full[:1], [berry])
       n_exec += 1
       attempts.append(PickAttempt(attempt, berry, err, float(clr[0]), out))
       trajs.append(full[0])
@@ -363,7 +458,8 @@ def harvest_physical(plant_sim: sim.PlantSim, library: ProMPLibrary, scheduler, 
 
 
 def harvest_plant(plant_sim: sim.PlantSim, library: ProMPLibrary, runs: dict, *,
-                  key: jax.Array, cfg: BenchmarkConfig = BenchmarkConfig()) -> dict:
+                  key: jax.Array, cfg: BenchmarkConfig = BenchmarkConfig(),
+                  share: bool = True) -> dict:
   """Harvests one plant once per run, all with the same key (common random numbers), and
   returns the benchmark's plant line without its ``"plant"``: ``{"n_ripe", "n_unripe", "runs": {run:
   metrics}, "picks": {run: [[berry, None | [picked, target_damaged, target_force,
@@ -373,11 +469,15 @@ def harvest_plant(plant_sim: sim.PlantSim, library: ProMPLibrary, runs: dict, *,
 
   Args:
     runs: ``{run name: (scheduler or "oracle", mode)}``, in the order to run them.
+    share: the runs share their identical picks (:class:`PlantMemo`: the same line, bit for
+      bit, sooner; a run's ``wall_seconds`` then counts only the picks it computed first);
+      False: every run computes all of its own.
   """
   t0 = time.perf_counter()
   metrics, picks = {}, {}
+  memo = PlantMemo(plant_sim, library, cfg) if share else None
   for run, (fn, mode) in runs.items():
-    h = harvest_physical(plant_sim, library, fn, key=key, mode=mode, cfg=cfg)
+    h = harvest_physical(plant_sim, library, fn, key=key, mode=mode, cfg=cfg, memo=memo)
     metrics[run] = h.metrics
     picks[run] = [[a.berry, None if a.outcome is None else
                    [int(a.outcome.picked), int(a.outcome.target_damaged),
@@ -395,7 +495,8 @@ def harvest_plant(plant_sim: sim.PlantSim, library: ProMPLibrary, runs: dict, *,
 
 def _harvest_oracle(plant_sim, library, *, key, cfg: BenchmarkConfig, phys: _Physics,
                     noisy: bool = False,
-                    camera: sim.CameraParams = sim.CameraParams()) -> PhysHarvest:
+                    camera: sim.CameraParams = sim.CameraParams(), memo=None) -> PhysHarvest:
+  memo = _NoMemo(library, cfg) if memo is None else memo
   t0 = time.perf_counter()
   plant = plant_sim.plant
   home = np.asarray(sim.HOME_Q, np.float64)
@@ -420,16 +521,16 @@ def _harvest_oracle(plant_sim, library, *, key, cfg: BenchmarkConfig, phys: _Phy
         k_det, k = jax.random.split(k)
         target = _target(obs, det_of[int(c)], k_det, cfg, camera)
       errs[int(c)] = float(np.linalg.norm(np.asarray(target) - scene.berries[c]))
-      full, clr = plan_pick(library, target, q_view, scene, state.present, int(c),
-                            key=k, cfg=cfg, top=cfg.oracle_samples)
+      full, clr = memo.plan(target, q_view, scene, state.present, int(c), key=k,
+                            top=cfg.oracle_samples)
       rows.extend(full)
       owner.extend([int(c)] * len(full))
       clrs.extend(clr.tolist())
     if not rows:
       break
     best, best_key = None, None
-    for r, (c, (out, new)) in enumerate(zip(owner, phys.execute(state, np.stack(rows),
-                                                                  owner))):
+    for r, (c, (out, new)) in enumerate(zip(owner, memo.execute(phys, state, np.stack(rows),
+                                                                 owner))):
       if not out.picked:
         continue
       rank = (out.target_damaged, out.disturbance)

@@ -166,3 +166,40 @@ def test_the_benchmark_command_defaults_to_the_cluster_physics(monkeypatch, tmp_
       f: getattr(sim.CLUSTER_PLANTS, f) for f in ("unripe_sizes", "behind_rate",
                                                  "front_leaf_rate")})
   assert seen[1]["cfg"].physics == "reach" and seen[1]["plant_config"] == sim.PlantConfig()
+
+
+def test_the_runs_of_one_plant_share_their_identical_picks_bit_for_bit(library):
+  """harvest_plant's runs share the picks they plan and execute alike (PlantMemo): the plant
+  line is the one of runs that compute everything themselves, bit for bit; a second harvest
+  through one memo computes nothing new; a memo refuses another configuration."""
+  plant = sim.PhysPlant(pivots=PIVOTS, centres=CENTRES, radii=np.array([0.015, 0.011]),
+                        ripe=np.array([True, True]), leaf_pivots=np.zeros((0, 3)),
+                        leaf_tips=np.zeros((0, 3)), truss=TRUSS, name="two ripe")
+  cs = sim.make_cluster_sim(plant)
+  mm = pipeline.heuristic_scheduler("min_max")
+
+  def rev(scene):
+    return np.asarray(mm(scene))[::-1]
+  runs = {"mm/pick_one": (mm, "pick_one"), "mm2/pick_one": (mm, "pick_one"),
+          "rev/pick_one": (rev, "pick_one"), "mm/pick_all": (mm, "pick_all"),
+          "oracle": ("oracle", "pick_one")}
+  key = jax.random.key(5)
+  shared, alone = (pipeline.harvest_plant(cs, library, runs, key=key, cfg=CFG, share=s)
+                   for s in (True, False))
+  for line in (shared, alone):
+    line.pop("seconds")
+    for m in line["runs"].values():
+      m.pop("wall_seconds")
+  assert shared == alone
+  assert [p[0] for p in shared["picks"]["mm/pick_one"]] != \
+      [p[0] for p in shared["picks"]["rev/pick_one"]]   # the orders differ: not a trivial plant
+  memo = pipeline.PlantMemo(cs, library, CFG)
+  a = pipeline.harvest_physical(cs, library, mm, key=key, cfg=CFG, memo=memo)
+  misses = memo.misses
+  b = pipeline.harvest_physical(cs, library, mm, key=key, cfg=CFG, memo=memo)
+  assert misses > 0 and memo.misses == misses and memo.hits == misses
+  np.testing.assert_array_equal(a.state.qpos, b.state.qpos)
+  assert a.state.qpos is not b.state.qpos   # copies: no run can change another's state
+  with pytest.raises(ValueError, match="PlantMemo"):
+    pipeline.harvest_physical(cs, library, mm, key=key, memo=memo,
+                              cfg=dataclasses.replace(CFG, num_samples=3))
