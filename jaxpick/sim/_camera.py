@@ -2,10 +2,12 @@
 
 Frames: the camera frame is OpenCV's (x right, y down, z along the optical axis). The
 hand-eye transform ``hand_T_cam`` (the source obtained it by hand-eye calibration) maps camera
-coordinates to the Panda's ``hand`` body frame. The default mounts the camera 5 cm off the hand
-axis, looking along the hand's z (the approach direction); the derived MJCF carries the same
-camera as ``eye_in_hand`` (MuJoCo cameras look along their -z with y up, i.e. the OpenCV frame
-turned by 180 degrees about x).
+coordinates to the Panda's ``hand`` body frame. The default (:data:`DEFAULT_HAND_T_CAM`)
+mounts the camera 5 cm off the hand axis, looking along the hand's z (the approach
+direction), with its image x along the hand's y (the fingers' opening direction) and its
+image y along the hand's -x, so that the image is upright at the source's home pose; the
+derived MJCF carries the same camera as ``eye_in_hand`` (MuJoCo cameras look along their -z
+with y up, i.e. the OpenCV frame turned by 180 degrees about x).
 """
 
 from __future__ import annotations
@@ -19,8 +21,17 @@ import numpy as np
 
 from jaxpick.sim import _kinematics as K
 
-DEFAULT_HAND_T_CAM = np.array([[1.0, 0.0, 0.0, 0.05], [0.0, 1.0, 0.0, 0.0],
+DEFAULT_HAND_T_CAM = np.array([[0.0, -1.0, 0.0, 0.05], [1.0, 0.0, 0.0, 0.0],
                                [0.0, 0.0, 1.0, 0.04], [0.0, 0.0, 0.0, 1.0]])
+"""The default camera mount, ``hand_T_cam``: 5 cm along the hand's x and 4 cm along its z,
+optical axis the hand's z, image x the hand's y, image y the hand's -x. At the source's home
+pose (:data:`jaxpick.sim.HOME_Q`, where its photographs were taken) the image is upright:
+the world's down is within 1.4 degrees of the image's down, as in the source's 1280 x 720
+photographs of hanging clusters (assumed: the real hand-eye transform is not published; of
+the 3,233 real ripe-berry boxes, 62 % are taller than wide, as hanging berries seen upright
+are). Until 2026-12-25 the image axes were the hand's x and y, which turned the image by
+about 90 degrees at the home pose (image x ran up the plant; ``docs/pipeline.md``, "The
+camera's roll")."""
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
