@@ -22,7 +22,9 @@
   :class:`jaxpick.experiments.HarvestJob`, one Dask task per plant,
   :func:`jaxpick.experiments.run_plants` with ``plan=``: refused if the plan was edited or
   written after the output was started), stopping at the plan's deadline (``--time-limit``:
-  earlier, a pause); a rerun resumes. It uses the frozen rungs of :data:`MODELS` only, and
+  earlier, a pause); a rerun resumes. It refuses a plan that does not record today's camera
+  mount (plan v1 predates the upright camera and is superseded: ``docs/pipeline.md``, "The
+  camera's roll"). It uses the frozen rungs of :data:`MODELS` only, and
   refuses to start unless every file there has the digest :data:`FROZEN` recorded
   (:func:`jaxpick.experiments.check_frozen`) and the manifest is older than the output. The
   job's description (kept in ``plants.jsonl.meta.json``) records their paths.
@@ -42,8 +44,13 @@ import argparse
 import dataclasses
 import pathlib
 
-PLAN_FILE = pathlib.Path(__file__).parent / "plans" / "cluster_ladder.json"
-MODELS = pathlib.Path(__file__).parent / "ladder_models"
+PLAN_V1 = pathlib.Path(__file__).parent / "plans" / "cluster_ladder.json"
+"""Plan v1: registered 2026-12-21 under the camera turned by 90 degrees; superseded, never
+run (its frozen rungs are in ``benchmarks/ladder_models/``)."""
+PLAN_V1_SHA256 = "0fde155915f4d0a5140c1d4943543f266076e7e597f4527128db27399f0747d9"
+PLAN_FILE = pathlib.Path(__file__).parent / "plans" / "cluster_ladder_v2.json"
+"""Plan v2, the one that runs: v1 under the upright camera, on rungs frozen under it."""
+MODELS = pathlib.Path(__file__).parent / "ladder_models_v2"
 """The frozen trained rungs: ``gat/``, ``outcome/`` and the labels of ``outcome/`` in
 ``labels/``."""
 FROZEN = MODELS / "frozen.json"
@@ -54,15 +61,32 @@ BOTH = ("random", "min_max", "easiness", "rightmost", "class_rightmost", "larges
 PICK_ONE = ("expected_oracle", "oracle")
 RUNS = [f"{s}/{m}" for s in BOTH for m in ("pick_one", "pick_all")] + \
     ["expected_oracle/pick_one", "oracle"]
-DEADLINE = "2027-01-31T23:59:59+00:00"
+DEADLINE = "2027-02-28T23:59:59+00:00"
 
 
 def _plan() -> dict:
   from jaxpick import pipeline, sim
   from jaxpick.data import to_jsonable
   cfg = pipeline.BenchmarkConfig(physics="cluster")
+  cam = sim.CameraParams()
   return {
-      "title": "The scheduler ladder on the cluster physics (issue 24, section 3)",
+      "title": "The scheduler ladder on the cluster physics (issue 24, section 3), v2: the "
+               "upright camera",
+      "version": 2,
+      "supersedes": {
+          "plan": "benchmarks/plans/cluster_ladder.json", "sha256": PLAN_V1_SHA256,
+          "why": "v1 was registered under the default camera mount of its day, which turned "
+                 "the image by about 90 degrees (image x ran up the plant; found on "
+                 "2026-12-25 while explaining the policy addendum's left/right asymmetry, "
+                 "docs/pipeline.md \"The camera's roll\"); its outcome scorer learned from "
+                 "labels seen through that camera. No plant of v1 was harvested. v2 is v1 "
+                 "with the upright camera recorded, the scorer retrained on labels "
+                 "generated again under it, and a later deadline; plants, runs, metrics, "
+                 "comparisons and correction are v1's"},
+      "camera": {"hand_T_cam": cam.hand_T_cam.tolist(), "width": cam.width,
+                 "height": cam.height, "fx": cam.fx, "fy": cam.fy, "cx": cam.cx, "cy": cam.cy,
+                 "note": "sim.CameraParams() defaults: the upright mount (image x along the "
+                         "hand's y, image y along the hand's -x); run refuses any other"},
       "physics": {"benchmark_config": to_jsonable(dataclasses.asdict(cfg)),
                   "plant_config": to_jsonable(dataclasses.asdict(sim.CLUSTER_PLANTS)),
                   "note": "BenchmarkConfig(physics='cluster') with its defaults (ClusterParams "
@@ -83,14 +107,16 @@ def _plan() -> dict:
           "rules": "random, min_max, easiness, rightmost, class_rightmost, largest, lowest, "
                    "centre, nearest (the depth rule): jaxpick.experiments registry names",
           "gat": "gat:<the sequential GAT trained on the human orders: the main job's default "
-                 "run, runs/gat of jaxpick-train with configs/default.json>",
-          "outcome": "outcome:<run trained on cluster labels, seeds >= 10,000>: labels from "
-                     "jaxpick-outcomes generate --physics cluster --start 10000 --plants 1000 "
-                     "(samples 4, explore 0.3, seed 0; the finished prefix if a time limit "
-                     "stops it), trained once with jaxpick-outcomes train and "
-                     "configs/outcome.json, no model selection; not trained when this plan "
-                     "was registered: it must be trained and frozen before the first test "
-                     "plant is harvested, and its path is recorded in the run's meta file",
+                 "run, runs/gat of jaxpick-train with configs/default.json; the very model "
+                 "v1 froze (benchmarks/ladder_models/gat), which no camera touched>",
+          "outcome": "outcome:<run trained on cluster labels, seeds >= 10,000, under the "
+                     "upright camera>: labels from jaxpick-outcomes generate --physics "
+                     "cluster --start 10000 --plants 1000 (samples 4, explore 0.3, seed 0; "
+                     "the lines finished when time limits stopped it: "
+                     "benchmarks/results/h200_2026-12-25_labels), trained once with "
+                     "jaxpick-outcomes train and configs/outcome.json, no model selection; "
+                     "frozen (benchmarks/ladder_models_v2) before the first test plant is "
+                     "harvested",
           "expected_oracle": "expected_oracle:4 (4 roll-outs per candidate, the whole cluster "
                              "pick; privileged, Pick-One only)",
           "oracle": "the hindsight oracle (privileged, Pick-One only)"},
@@ -180,6 +206,24 @@ def _freeze(gat: str, outcome: str, labels: str) -> str:
   return experiments.freeze_files(FROZEN, ["gat", "outcome", "labels"], info)
 
 
+def _camera_check(plan_path) -> None:
+  """Refuses a plan that does not record the camera the schedulers would see through.
+
+  Plan v1 (``cluster_ladder.json``) was registered under the camera turned by about 90
+  degrees, the default until 2026-12-25 (``docs/pipeline.md``, "The camera's roll"), and
+  records no camera; its frozen outcome scorer learned from labels seen through it. It is
+  superseded and never runs."""
+  import numpy as np
+  from jaxpick import experiments, sim
+  plan = experiments.check_plan(plan_path)["plan"]
+  cam = plan.get("camera", {}).get("hand_T_cam")
+  if cam is None or not np.allclose(cam, sim.CameraParams().hand_T_cam):
+    raise SystemExit(f"cluster ladder: {plan_path} was registered under another camera mount "
+                     f"than today's default (recorded: {cam}); plan v1 predates the upright "
+                     "camera and is superseded (docs/pipeline.md, \"The camera's roll\"): "
+                     "register a plan that records the camera, on rungs frozen under it")
+
+
 def _frozen_job(out: pathlib.Path):
   import datetime
   from jaxpick import experiments
@@ -238,6 +282,7 @@ def main(argv=None):
     print(_freeze(a.gat, a.outcome, a.labels), FROZEN)
     return
   out = pathlib.Path(a.out) / "plants.jsonl"
+  _camera_check(a.plan)
   s = experiments.run_plan(_frozen_job(out), a.plan, out,
                            workers=a.workers, address=a.address, desc="cluster ladder",
                            time_limit=a.time_limit)

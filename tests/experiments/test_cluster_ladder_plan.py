@@ -1,6 +1,8 @@
-"""The registered plan of the ladder on the cluster physics (benchmarks/plans/cluster_ladder.json):
-its hash holds, it states what docs/pipeline.md says, its runs are the job's, and no label job
-may use its test plants."""
+"""The registered plans of the ladder on the cluster physics: v2
+(benchmarks/plans/cluster_ladder_v2.json, the one that runs) and v1 (cluster_ladder.json,
+superseded under the rolled camera). Their hashes hold, v2 states what docs/pipeline.md says
+and differs from v1 only where it says, its runs are the job's, and no label job may use the
+test plants."""
 
 import pathlib
 
@@ -11,7 +13,8 @@ from jaxpick import experiments, pipeline
 from tests.helpers import load_script
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
-PLAN = ROOT / "benchmarks" / "plans" / "cluster_ladder.json"
+PLAN = ROOT / "benchmarks" / "plans" / "cluster_ladder_v2.json"
+PLAN_V1 = ROOT / "benchmarks" / "plans" / "cluster_ladder.json"
 
 
 def _script():
@@ -82,3 +85,40 @@ def test_the_run_uses_only_the_frozen_rungs(tmp_path, monkeypatch):
   (models / "outcome" / "checkpoints" / "w").write_bytes(b"retrained")
   with pytest.raises(SystemExit, match="changed"):
     mod._frozen_job(out)
+
+
+def test_plan_v1_is_refused_under_the_upright_camera(tmp_path):
+  """Plan v1 records no camera (it was registered under the camera turned by 90 degrees):
+  the run refuses it before any plant; a plan recording today's mount passes the check."""
+  import numpy as np
+  from jaxpick import sim
+  mod = _script()
+  with pytest.raises(SystemExit, match="camera"):
+    mod._camera_check(PLAN_V1)
+  mod._camera_check(PLAN)
+  plan = dict(experiments.check_plan(PLAN_V1)["plan"])
+  plan["camera"] = {"hand_T_cam": np.asarray(sim.CameraParams().hand_T_cam).tolist()}
+  path = tmp_path / "v2.json"
+  experiments.write_plan(path, plan)
+  mod._camera_check(path)
+  plan["camera"] = {"hand_T_cam": np.eye(4).tolist()}
+  experiments.write_plan(tmp_path / "old.json", plan)
+  with pytest.raises(SystemExit, match="camera"):
+    mod._camera_check(tmp_path / "old.json")
+
+
+def test_v2_is_v1_but_for_the_camera_the_scorer_and_the_deadline():
+  """v2 keeps v1's plants, runs, physics, metrics, comparisons and correction; it records the
+  upright camera and names v1 (with v1's digest) as superseded."""
+  import numpy as np
+  from jaxpick import sim
+  v1, v2 = experiments.check_plan(PLAN_V1), experiments.check_plan(PLAN)
+  assert v1["sha256"] == _script().PLAN_V1_SHA256 == v2["plan"]["supersedes"]["sha256"]
+  a, b = v1["plan"], v2["plan"]
+  for k in ("plants", "runs", "physics", "metrics", "comparisons", "correction",
+            "common_random_numbers", "demonstrations", "where"):
+    assert a[k] == b[k], k
+  np.testing.assert_allclose(b["camera"]["hand_T_cam"], sim.CameraParams().hand_T_cam)
+  assert not np.allclose(b["camera"]["hand_T_cam"][0][:3], [1.0, 0.0, 0.0])
+  assert b["stopping"]["deadline"] > a["stopping"]["deadline"]
+  assert v1["sha256"] in (ROOT / "docs" / "pipeline.md").read_text()

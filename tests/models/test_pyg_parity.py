@@ -123,6 +123,8 @@ def test_checkpoint_matches_pyg(name):
 
 def test_importer_rejects_bipartite_and_missing_keys():
   _need_data()
+  pytest.importorskip("torch", reason="PyG importer check SKIPPED: reading the source's .pth "
+                      "checkpoints needs torch (pip install 'jaxpick[torch]')")
   state = load_pyg_checkpoint(BIGI / CHECKPOINTS[0])
   bad = dict(state)
   bad["conv1.lin_dst.weight"] = bad["conv1.lin_dst.weight"] + 1

@@ -62,8 +62,8 @@ def test_observe_rejects_bad_masks_and_hides_berries_out_of_view():
 
 
 def test_view_configuration_looks_at_the_point_and_keeps_the_tcp():
-  plant = sim.make_cluster(1)  # mostly outside the home image
-  assert pipeline.observe(plant, q_view=sim.HOME_Q).hidden.size > 10
+  plant = sim.make_cluster(1)  # partly outside the home image (3 of its 20 berries)
+  assert pipeline.observe(plant, q_view=sim.HOME_Q).hidden.size > 0
   q = pipeline.view_configuration(plant.berries)
   tcp = np.asarray(sim.forward_kinematics(jnp.asarray(q, jnp.float32)))
   home = np.asarray(sim.forward_kinematics(jnp.asarray(sim.HOME_Q, jnp.float32)))

@@ -23,6 +23,22 @@ def test_camera_pose_matches_mujoco_camera(menagerie):
   np.testing.assert_allclose(m.cam_fovy[0], sim.CameraParams().fovy, atol=0.01)
 
 
+def test_the_default_camera_sees_the_plant_upright_from_the_home_pose():
+  """At the source's home pose (where its photographs were taken) the world's down is the
+  image's down within 2 degrees, and the image x axis is horizontal: a berry below another
+  has the larger image y, as in the source's photographs."""
+  t = np.asarray(sim.camera_pose(jnp.asarray(sim.HOME_Q, jnp.float32)), np.float64)
+  down = np.array([0.0, 0.0, -1.0])
+  u, v = t[:3, 0] @ down, t[:3, 1] @ down
+  assert abs(np.degrees(np.arctan2(u, v))) < 2.0
+  params = sim.CameraParams()
+  ahead = t[:3, 3] + 0.4 * t[:3, 2]
+  pts = np.stack([ahead, ahead + [0.0, 0.0, -0.05]])
+  cam = np.linalg.inv(t) @ np.c_[pts, np.ones(2)].T
+  y_img = params.fy * cam[1] / cam[2] + params.cy
+  assert y_img[1] > y_img[0] + 50
+
+
 def test_box_to_target_round_trip():
   params = sim.CameraParams()
   pose = sim.camera_pose(jnp.asarray(sim.HOME_Q, jnp.float32), params)

@@ -65,21 +65,26 @@ def test_the_constants_are_the_real_annotations():
 
 
 def test_observed_plants_look_like_the_real_scenes(menagerie):
-  """What the camera sees of 40 generated plants: nearest-neighbour spacing (median within
-  0.2 ripe-box sizes of the real 1.05) and the occlusion mix of the ripe berries (each class within
-  0.15 of the real fraction; measured on 60 plants: 0.33 / 0.02 / 0.03 / 0.62 against
-  0.28 / 0.07 / 0.03 / 0.63, spacing quartiles 0.77 / 1.10 / 1.51 against 0.74 / 1.05 / 1.63)."""
+  """What the camera sees of 40 generated plants: every ripe berry in the image and at most 1 %
+  of all berries outside it (the camera sits 5 cm above the hand's axis, so the plant sits
+  below the image centre; measured: 2 unripe berries of 585 outside), nearest-neighbour
+  spacing (median within 0.2 ripe-box sizes of the real 1.05) and the occlusion mix of the ripe
+  berries (each class within 0.15 of the real fraction; measured: 0.32 / 0.01 / 0.03 / 0.65
+  against 0.28 / 0.07 / 0.03 / 0.63, spacing quartiles 0.79 / 1.09 / 1.51 against
+  0.74 / 1.05 / 1.63)."""
   del menagerie
-  scenes = []
+  scenes, hidden, berries = [], 0, 0
   for seed in range(40):
     p = sim.make_plant(seed)
     ps = sim.make_plant_sim(p)
     scene = sim.plant_scene(ps, sim.initial_state(ps))
     q = pipeline.view_configuration(scene.berries[p.ripe])
     obs = pipeline.observe(scene, ripe=p.ripe, q_view=q)
-    assert obs.hidden.size == 0
+    assert not p.ripe[obs.hidden].any(), (seed, obs.hidden)
+    hidden, berries = hidden + obs.hidden.size, berries + p.n_berries
     assert obs.scene.depth is not None and np.all(obs.scene.depth > 0.2)
     scenes.append(obs.scene)
+  assert hidden <= 0.01 * berries, (hidden, berries)
   st = sim.scene_statistics(scenes)
   assert abs(st["spacing_quartiles"][1] - sim.REAL_SPACING_QUARTILES[1]) < 0.2
   real = np.array(sim.REAL_OCCLUSION_COUNTS) / sum(sim.REAL_OCCLUSION_COUNTS)
