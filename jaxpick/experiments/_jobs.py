@@ -115,7 +115,7 @@ class HarvestJob:
 
 LADDER_TEST_PLANTS = range(300_000, 301_200)
 """The test plants of the registered ladder on the cluster physics
-(``benchmarks/plans/cluster_ladder.json``): never labelled."""
+(``benchmarks/plans/cluster_ladder_v2.json``, and v1 before it): never labelled."""
 POLICY_TEST_PLANTS = range(302_000, 303_000)
 """The plants of the registered first-pick policy comparison
 (``benchmarks/plans/cluster_policies.json``): never labelled."""
@@ -159,7 +159,7 @@ class LabelJob:
     ladder = [int(p) for p in plants if int(p) in LADDER_TEST_PLANTS]
     if ladder:
       raise ValueError(f"LabelJob: plants {ladder[:5]} are the registered cluster ladder's test "
-                       "plants 300,000..301,199 (benchmarks/plans/cluster_ladder.json); label "
+                       "plants 300,000..301,199 (benchmarks/plans/cluster_ladder_v2.json); label "
                        "disjoint seeds")
     policy = [int(p) for p in plants if int(p) in POLICY_TEST_PLANTS]
     if policy:

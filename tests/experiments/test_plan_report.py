@@ -16,7 +16,7 @@ from jaxpick.reports import ladder
 from tests.helpers import load_script
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
-PLAN = ROOT / "benchmarks" / "plans" / "cluster_ladder.json"
+PLAN = ROOT / "benchmarks" / "plans" / "cluster_ladder_v2.json"
 METRICS = ("yield", "ripe_damaged", "lost")
 
 
