@@ -20,6 +20,7 @@ import time
 from collections.abc import Sequence
 
 import jax
+import numpy as np
 
 from jaxpick import pipeline, sim
 from jaxpick.data import to_jsonable
@@ -49,6 +50,15 @@ def _library(demos: str | None):
   """``(ProMPLibrary, where)`` of a demonstration file, once per process."""
   d, where = sim.load_or_make_demos(demos)
   return pipeline.fit_library(d), where
+
+
+def _camera() -> dict:
+  """The camera a job's harvests observe through (the default :class:`jaxpick.sim.CameraParams`):
+  part of its description, so that an output started under another default (the camera
+  turned by 90 degrees before 2026-12-25) is not resumed under this one."""
+  c = sim.CameraParams()
+  return {"hand_T_cam": np.asarray(c.hand_T_cam).tolist(), "size": [c.width, c.height],
+          "f": [c.fx, c.fy], "c": [c.cx, c.cy]}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -92,7 +102,7 @@ class HarvestJob:
             "runs": self.runs(), "cfg": to_jsonable(dataclasses.asdict(self.cfg)),
             "plant_config": None if self.plant_config is None else
             to_jsonable(dataclasses.asdict(self.plant_config)),
-            "seed": self.seed, "demos": self.demos}
+            "seed": self.seed, "demos": self.demos, "camera": _camera()}
 
   def run(self, plant: int) -> dict:
     """The benchmark's plant line (:func:`jaxpick.pipeline.harvest_plant`) of ``plant``."""
@@ -149,7 +159,7 @@ class LabelJob:
     return {"job": "label", "version": RECORD_VERSION,
             "cfg": to_jsonable(dataclasses.asdict(self.cfg)),
             "plant_config": to_jsonable(dataclasses.asdict(self.resolved_plant_config())),
-            "seed": self.seed, "demos": self.demos}
+            "seed": self.seed, "demos": self.demos, "camera": _camera()}
 
   def check_plants(self, plants: Sequence[int]) -> None:
     held = [int(p) for p in plants if int(p) < 100]

@@ -122,3 +122,21 @@ def test_v2_is_v1_but_for_the_camera_the_scorer_and_the_deadline():
   assert not np.allclose(b["camera"]["hand_T_cam"][0][:3], [1.0, 0.0, 0.0])
   assert b["stopping"]["deadline"] > a["stopping"]["deadline"]
   assert v1["sha256"] in (ROOT / "docs" / "pipeline.md").read_text()
+
+
+def test_an_output_started_under_the_old_camera_is_not_resumed(tmp_path):
+  """A job's description records the default camera, so the lines of a run started under the
+  camera of before 2026-12-25 (its description has no camera) are not extended."""
+  import json
+  from jaxpick.experiments import _runner
+  job = experiments.HarvestJob(("min_max",), ("pick_one",),
+                               pipeline.BenchmarkConfig(physics="cluster"))
+  out = tmp_path / "plants.jsonl"
+  out.write_text(json.dumps({"plant": 1}) + "\n")
+  old = {k: v for k, v in json.loads(json.dumps(job.describe(), default=str)).items()
+         if k != "camera"}
+  out.with_name(out.name + ".meta.json").write_text(json.dumps({"describe": old}))
+  with pytest.raises(ValueError, match="camera"):
+    _runner._check_meta(out, job)
+  assert job.describe()["camera"]["hand_T_cam"][0][:3] == [0.0, -1.0, 0.0]
+  assert experiments.LabelJob().describe()["camera"] == job.describe()["camera"]
