@@ -851,6 +851,9 @@ def reach_outcome(sim: PlantSim, state: PlantState, trace: ExecTrace, row: int, 
 
 ENV_BUDGET = 96
 """Plant capsules the clearance test takes (padded): berries + stems + leaves + truss."""
+ENV_BUCKETS = (32, 64, ENV_BUDGET)
+"""The padded sizes :func:`plant_clearance` compiles for: the smallest that holds the plant
+(a benchmark plant has 15-26 capsules, so most take 32, a third of the work of 96)."""
 
 
 @functools.lru_cache(maxsize=1)
@@ -882,8 +885,10 @@ def plant_clearance(trajectories, scene: _scene.PlantScene, *, exclude=None,
   """Smallest surface distance (N,) of the contact capsules of the arm (``CONTACT_BODIES`` and
   the fingers) to the plant ``scene`` along each trajectory (N, T, 7), m.
 
-  The plant is a traced argument padded to :data:`ENV_BUDGET` capsules, so this compiles
-  once per trajectory shape, whatever the plant. ``exclude``: berry indices left out (with
+  The plant is a traced argument padded to the smallest of :data:`ENV_BUCKETS` that holds
+  it (at most :data:`ENV_BUDGET` capsules), so this compiles at most three times per
+  trajectory shape, whatever the plant; the padding (far away, masked) never changes the
+  result. ``exclude``: berry indices left out (with
   their stems; e.g. the target); ``present``: (n,) bool, berries still there.
   """
   n = scene.n_berries
@@ -900,7 +905,7 @@ def plant_clearance(trajectories, scene: _scene.PlantScene, *, exclude=None,
   if len(seg) > ENV_BUDGET:
     raise ValueError(f"plant_clearance: {len(seg)} plant capsules, more than ENV_BUDGET = "
                      f"{ENV_BUDGET}")
-  pad = ENV_BUDGET - len(seg)
+  pad = next(b for b in ENV_BUCKETS if b >= len(seg)) - len(seg)
   seg = np.concatenate([seg, np.full((pad, 2, 3), 100.0)], 0)
   rad = np.concatenate([rad, np.zeros(pad)])
   keep = np.concatenate([keep, np.zeros(pad, bool)])

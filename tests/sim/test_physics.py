@@ -139,6 +139,29 @@ def test_plant_clearance_matches_the_validator(menagerie):
   assert np.all(drop >= ours - 1e-7)
 
 
+def test_plant_clearance_padding_never_changes_the_result(menagerie, monkeypatch):
+  """The clearance of a small plant (padded to the 32-capsule bucket) and of a large one (64)
+  is the one computed with the plant padded to the whole budget (96)."""
+  del menagerie
+  from jaxpick.sim import _physics
+  q = np.stack([_line(sim.HOME_Q, sim.HOME_Q + d, 30) for d in
+                (np.zeros(7), np.array([0.3, 0.4, 0.0, 0.5, 0.0, -0.3, 0.0]))])
+  small = sim.make_cluster(0)
+  small = dataclasses.replace(small, berries=small.berries[:6], stems=small.stems[:6],
+                              leaves=small.leaves[:4])
+  big = sim.make_cluster(0)
+  sizes = [2 * sc.n_berries + len(sc.leaves) + len(sc.support) for sc in (small, big)]
+  assert sizes[0] <= 32 < sizes[1] <= 64, sizes
+  got = [sim.plant_clearance(q, sc, present=np.arange(sc.n_berries) % 3 > 0)
+         for sc in (small, big)]
+  monkeypatch.setattr(_physics, "ENV_BUCKETS", (_physics.ENV_BUDGET,))
+  want = [sim.plant_clearance(q, sc, present=np.arange(sc.n_berries) % 3 > 0)
+          for sc in (small, big)]
+  for g, w in zip(got, want):
+    np.testing.assert_allclose(g, w, rtol=0, atol=1e-7)
+    assert np.all(np.isfinite(g))
+
+
 @pytest.mark.slow
 def test_mjx_executor_matches_mujoco_c(plant_sim):
   st = sim.initial_state(plant_sim)
