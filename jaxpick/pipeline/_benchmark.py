@@ -269,20 +269,6 @@ class PlantMemo:
     return out
 
 
-class _NoMemo:
-  """:class:`PlantMemo`'s interface, computing everything (no memo given)."""
-
-  def __init__(self, library, cfg):
-    self.library, self.cfg = library, cfg
-
-  def plan(self, target, q_start, believed, present, berry, *, key, top=1):
-    return plan_pick(self.library, target, q_start, believed, present, berry, key=key,
-                     cfg=self.cfg, top=top)
-
-  def execute(self, phys, state, rows, targets):
-    return phys.execute(state, rows, targets)
-
-
 def random_scheduler(seed: int) -> Scheduler:
   """Ripe berries in a uniformly random order (NumPy generator seeded once per scheduler)."""
   rng = np.random.default_rng(seed)
@@ -377,10 +363,10 @@ def harvest_physical(plant_sim: sim.PlantSim, library: ProMPLibrary, scheduler, 
   if cfg.backend == "mjx" and mjx_fn is None and cfg.physics == "reach":
     mjx_fn = sim.make_mjx_executor(plant_sim)   # one executor per harvest, not per reach
   phys = _Physics(plant_sim, cfg, mjx_fn)
-  if memo is not None:
-    memo.check(plant_sim, library, cfg)
+  if memo is None:
+    memo = PlantMemo(plant_sim, library, cfg)   # this harvest's own: nothing shared
   else:
-    memo = _NoMemo(library, cfg)
+    memo.check(plant_sim, library, cfg)
   if scheduler in ("oracle", "noisy_oracle"):
     return _harvest_oracle(plant_sim, library, key=key, cfg=cfg, phys=phys,
                            noisy=scheduler == "noisy_oracle", camera=camera, memo=memo)
@@ -495,8 +481,8 @@ def harvest_plant(plant_sim: sim.PlantSim, library: ProMPLibrary, runs: dict, *,
 
 def _harvest_oracle(plant_sim, library, *, key, cfg: BenchmarkConfig, phys: _Physics,
                     noisy: bool = False,
-                    camera: sim.CameraParams = sim.CameraParams(), memo=None) -> PhysHarvest:
-  memo = _NoMemo(library, cfg) if memo is None else memo
+                    camera: sim.CameraParams = sim.CameraParams(),
+                    memo: PlantMemo) -> PhysHarvest:
   t0 = time.perf_counter()
   plant = plant_sim.plant
   home = np.asarray(sim.HOME_Q, np.float64)

@@ -172,25 +172,6 @@ def _fmt(v) -> str:
   return " ".join(f"{float(x):.6g}" for x in np.ravel(v))
 
 
-def _mat_quat(r) -> np.ndarray:
-  """The unit quaternion (w, x, y, z), w >= 0, of a rotation matrix (3, 3) (Shepperd)."""
-  r = np.asarray(r, np.float64)
-  t = np.trace(r)
-  k = int(np.argmax([t, r[0, 0], r[1, 1], r[2, 2]]))
-  if k == 0:
-    w = 0.5 * np.sqrt(1.0 + t)
-    q = np.array([w, (r[2, 1] - r[1, 2]) / (4 * w), (r[0, 2] - r[2, 0]) / (4 * w),
-                  (r[1, 0] - r[0, 1]) / (4 * w)])
-  else:
-    i, j, m = k - 1, k % 3, (k + 1) % 3
-    v = np.zeros(3)
-    v[i] = 0.5 * np.sqrt(1.0 + r[i, i] - r[j, j] - r[m, m])
-    v[j] = (r[j, i] + r[i, j]) / (4 * v[i])
-    v[m] = (r[m, i] + r[i, m]) / (4 * v[i])
-    q = np.concatenate([[(r[m, j] - r[j, m]) / (4 * v[i])], v])
-  return q if q[0] >= 0 else -q
-
-
 def arm_xml(menagerie: str | os.PathLike | None = None, *, substeps: int = DEFAULT_SUBSTEPS,
             scene_xml: str = "", camera_fovy: float = 43.082, contacts: bool = False) -> str:
   """The derived MJCF text: the arm (see module docstring) plus optional scene worldbody XML.
@@ -257,11 +238,12 @@ def arm_xml(menagerie: str | os.PathLike | None = None, *, substeps: int = DEFAU
   # Eye-in-hand camera on the hand, looking along the hand's z (MuJoCo cameras look along -z).
   # Its pose is the default hand_T_cam (jaxpick.sim.CameraParams): MuJoCo's camera frame is
   # the OpenCV frame turned by 180 degrees about x.
+  import mujoco
   from jaxpick.sim._camera import DEFAULT_HAND_T_CAM
+  cam_quat = np.zeros(4)
+  mujoco.mju_mat2Quat(cam_quat, (DEFAULT_HAND_T_CAM[:3, :3] @ np.diag([1.0, -1.0, -1.0])).ravel())
   ET.SubElement(hand, "camera", {"name": "eye_in_hand", "pos": _fmt(DEFAULT_HAND_T_CAM[:3, 3]),
-                                 "quat": _fmt(_mat_quat(DEFAULT_HAND_T_CAM[:3, :3]
-                                                        @ np.diag([1.0, -1.0, -1.0]))),
-                                 "fovy": f"{camera_fovy:g}"})
+                                 "quat": _fmt(cam_quat), "fovy": f"{camera_fovy:g}"})
   # Actuators: the seven arm joints, force limits off (see module docstring).
   act = root.find("actuator")
   for a in list(act):
